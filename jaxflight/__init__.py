@@ -1,0 +1,21 @@
+"""jaxflight: differentiable, batched flight simulation in JAX.
+
+Models:
+    f16: the Stevens & Lewis rigid-body F-16 (6-DOF, NASA TP-1538 data).
+
+Shared pieces:
+    Wind: inertial wind fields (constant or any pure function of time and
+        position).
+    Status: per-sample status codes of rollouts and trims.
+    atmosphere, engine, integrate: the book's and ISA 1976 atmospheres, the
+        F100 engine, the RK4 rollout machinery.
+"""
+
+from jaxflight import atmosphere, engine, f16, integrate, units
+from jaxflight.integrate import Trajectory
+from jaxflight.status import Status
+from jaxflight.wind import Wind
+
+__version__ = "0.1.0"
+
+__all__ = ["Status", "Trajectory", "Wind", "atmosphere", "engine", "f16", "integrate", "units", "__version__"]

@@ -1,0 +1,49 @@
+"""Small numerical guards, each named for the singularity it removes.
+
+Written naively, these expressions give NaN values or NaN gradients at points
+a simulation can reach (zero airspeed, |sin| = 1, a zero vector). Each guard
+changes the result only inside a tiny neighbourhood of the singular point.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+_TINY = 1e-12
+
+
+def safe_norm(v: jnp.ndarray, axis: int = -1, floor: float = _TINY) -> jnp.ndarray:
+    """Euclidean norm whose gradient is finite (zero) at the zero vector.
+
+    ``jnp.linalg.norm`` has an undefined gradient at 0 (0/0). Below ``floor``
+    squared, the norm is replaced by a constant so the gradient is 0.
+    """
+    sq = jnp.sum(v * v, axis=axis)
+    ok = sq > floor * floor
+    return jnp.where(ok, jnp.sqrt(jnp.where(ok, sq, 1.0)), floor)
+
+
+def safe_arcsin(x: jnp.ndarray) -> jnp.ndarray:
+    """``arcsin`` of ``x`` clipped to [-1, 1]; finite gradient at |x| = 1.
+
+    Round-off can push a ratio like v / |V| a hair beyond 1, and the gradient
+    of arcsin at exactly +-1 is infinite; the clip keeps it finite.
+    """
+    lim = 1.0 - 1e-7 if x.dtype == jnp.float32 else 1.0 - 1e-15
+    return jnp.arcsin(jnp.clip(x, -lim, lim))
+
+
+def safe_arctan2(y: jnp.ndarray, x: jnp.ndarray) -> jnp.ndarray:
+    """``arctan2`` with a finite (zero) gradient at (0, 0), where it returns 0."""
+    zero = (x == 0) & (y == 0)
+    return jnp.where(zero, 0.0, jnp.arctan2(y, jnp.where(zero, 1.0, x)))
+
+
+def safe_divide(num: jnp.ndarray, den: jnp.ndarray, floor: float = 1e-6) -> jnp.ndarray:
+    """``num / den`` with |den| floored at ``floor`` (sign kept).
+
+    Used where a speed divides: airspeed in the damping terms, cos(theta) in
+    the Euler kinematics. The floor is far below any flyable value.
+    """
+    sign = jnp.where(den < 0, -1.0, 1.0)
+    return num / (sign * jnp.maximum(jnp.abs(den), floor))

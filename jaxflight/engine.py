@@ -1,0 +1,98 @@
+"""The F-16's F100 engine: throttle gearing, power lag and thrust tables.
+
+Stevens & Lewis, *Aircraft Control and Simulation*, Appendix A (functions
+TGEAR, PDOT, RTAU, THRUST). The power state is in percent (0-100; 50 % is the
+afterburner threshold); thrust comes from the idle, military and maximum
+thrust tables over altitude and Mach, converted here to N and m. Both the
+rigid-body and the point-mass model use this one engine.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from jaxflight._pytree import pytree_dataclass
+from jaxflight._tables import Table2D
+
+AFTERBURNER_POWER = 50.0
+"""Power (percent) at and above which the afterburner is lit."""
+
+
+@pytree_dataclass
+class EngineParams:
+    """Thrust tables (N) over (altitude m, Mach).
+
+    Attributes:
+        idle, military, maximum: idle, military (maximum dry) and maximum
+            (full afterburner) thrust in N; the book's tables span 0-15,240 m
+            and Mach 0-1 and are extrapolated linearly beyond.
+    """
+
+    idle: Table2D
+    military: Table2D
+    maximum: Table2D
+
+    def check(self) -> None:
+        for table in (self.idle, self.military, self.maximum):
+            table.check()
+
+
+def commanded_power(throttle: jnp.ndarray) -> jnp.ndarray:
+    """Commanded power (percent) for a throttle setting (0-1): book's TGEAR.
+
+    Linear with slope 64.94 %/unit up to 0.77 (50 %, military power), then
+    217.38 %/unit to 100 % at full throttle.
+    """
+    return jnp.where(throttle <= 0.77, 64.94 * throttle, 217.38 * throttle - 117.38)
+
+
+def throttle_for_power(power: jnp.ndarray) -> jnp.ndarray:
+    """Inverse of :func:`commanded_power`: the throttle (0-1) commanding ``power`` (%)."""
+    return jnp.where(power <= AFTERBURNER_POWER, power / 64.94, (power + 117.38) / 217.38)
+
+
+def _rtau(dp: jnp.ndarray) -> jnp.ndarray:
+    """Reciprocal time constant (1/s) of the power lag for a power error dp (%)."""
+    return jnp.clip(1.9 - 0.036 * dp, 0.1, 1.0)
+
+
+def power_rate(power: jnp.ndarray, command: jnp.ndarray) -> jnp.ndarray:
+    """Rate of the power state (percent/s): book's PDOT.
+
+    Args:
+        power: current power state (%).
+        command: commanded power (%), from :func:`commanded_power`.
+
+    Crossing the afterburner threshold the power first heads for 60 % (up) or
+    40 % (down); inside the afterburner region the lag is 0.2 s.
+    """
+    lit = power >= AFTERBURNER_POWER
+    want_ab = command >= AFTERBURNER_POWER
+    target = jnp.where(want_ab, jnp.where(lit, command, 60.0), jnp.where(lit, 40.0, command))
+    rate = jnp.where(lit, 5.0, _rtau(target - power))
+    return rate * (target - power)
+
+
+def thrust(engine: EngineParams, power: jnp.ndarray, altitude: jnp.ndarray, mach: jnp.ndarray) -> jnp.ndarray:
+    """Engine thrust (N, along body x through the cg): book's THRUST.
+
+    Args:
+        engine: the thrust tables.
+        power: power state (%).
+        altitude: geometric altitude (m); below sea level the sea-level row is
+            used (the book clamps altitude at 0).
+        mach: Mach number.
+
+    Below 50 % power thrust blends idle to military, above it military to
+    maximum, linearly in power.
+    """
+    altitude = jnp.maximum(altitude, 0.0)  # book: "if alt < 0: alt = 0.01"
+    axes = engine.idle
+    wa = axes.row_axis.weights(altitude)
+    wm = axes.col_axis.weights(mach)
+    t_idle = engine.idle.at(wa, wm)
+    t_mil = engine.military.at(wa, wm)
+    t_max = engine.maximum.at(wa, wm)
+    dry = t_idle + (t_mil - t_idle) * power * 0.02
+    wet = t_mil + (t_max - t_mil) * (power - AFTERBURNER_POWER) * 0.02
+    return jnp.where(power < AFTERBURNER_POWER, dry, wet)

@@ -1,0 +1,186 @@
+"""Fixed-step RK4 rollouts as a ``lax.scan`` over a pure step.
+
+One mechanism for both models: a vector field ``f(t, y, u) -> dy/dt`` over a
+state PyTree ``y`` and a control PyTree ``u``, integrated with the classical
+fourth-order Runge-Kutta method at a fixed step ``dt``; the control is held
+constant over each step (zero-order hold). Controls come either as a PyTree of
+arrays over the steps (leading axis ``n_steps``) or as a pure function
+``(t, y) -> u`` (a feedback law). The time of step ``k`` is ``k * dt``
+computed from the integer ``k``, never accumulated.
+
+A per-sample :class:`~jaxflight.status.Status` is carried through the scan:
+the first problem met (non-finite state, leaving the model's envelope) and the
+step at which it happened. Nothing raises inside a batch.
+
+For gradients through long horizons the scan is split into segments, each
+wrapped in ``jax.checkpoint``: the backward pass stores only the state at
+segment boundaries and recomputes one segment at a time, so memory grows with
+``n / segment + segment`` steps instead of ``n``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+from jax import lax
+
+from jaxflight._pytree import pytree_dataclass
+from jaxflight.status import Status
+
+VectorField = Callable[[jnp.ndarray, Any, Any], Any]
+CheckFn = Callable[[jnp.ndarray, Any], jnp.ndarray]
+
+
+@pytree_dataclass
+class Trajectory:
+    """A rollout's result (for one aircraft; batched by ``vmap``).
+
+    Attributes:
+        time: (n_saved + 1,) times of the saved states (s), from the step index.
+        state: the state PyTree with a leading axis of n_saved + 1 entries,
+            the initial state first.
+        control: the control PyTree applied from each saved time to the next,
+            leading axis n_saved.
+        status: int32 :class:`~jaxflight.status.Status` code of the first
+            problem met (0 = ok).
+        status_time: time (s) at which ``status`` was first set (NaN if ok).
+    """
+
+    time: jnp.ndarray
+    state: Any
+    control: Any
+    status: jnp.ndarray
+    status_time: jnp.ndarray
+
+    @property
+    def final(self) -> Any:
+        """The state at the end of the rollout."""
+        return jax.tree.map(lambda a: a[-1], self.state)
+
+
+def rk4_step(f: Callable[[jnp.ndarray, Any], Any], t: jnp.ndarray, y: Any, dt: float) -> Any:
+    """One classical Runge-Kutta step of ``dy/dt = f(t, y)`` over PyTrees."""
+
+    def axpy(a, x, z):
+        return jax.tree.map(lambda xi, zi: zi + a * xi, x, z)
+
+    k1 = f(t, y)
+    k2 = f(t + 0.5 * dt, axpy(0.5 * dt, k1, y))
+    k3 = f(t + 0.5 * dt, axpy(0.5 * dt, k2, y))
+    k4 = f(t + dt, axpy(dt, k3, y))
+    return jax.tree.map(lambda yi, a, b, c, d: yi + (dt / 6.0) * (a + 2.0 * b + 2.0 * c + d), y, k1, k2, k3, k4)
+
+
+def finite_status(y: Any) -> jnp.ndarray:
+    """``Status.NONFINITE`` if any leaf of ``y`` is NaN or infinite, else ``OK``."""
+    leaves = jax.tree.leaves(y)
+    finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf)) for leaf in leaves]))
+    return jnp.where(finite, Status.OK, Status.NONFINITE).astype(jnp.int32)
+
+
+def _segment_length(n_blocks: int, checkpoint: int | str | None) -> int:
+    if checkpoint is None:
+        return n_blocks
+    if checkpoint == "auto":
+        return max(1, math.isqrt(max(n_blocks, 1)))
+    if isinstance(checkpoint, bool) or not isinstance(checkpoint, int) or checkpoint < 1:
+        raise ValueError(f"checkpoint must be None, 'auto' or a positive int (steps per segment), got {checkpoint!r}")
+    return min(checkpoint, n_blocks)
+
+
+def rollout(
+    vector_field: VectorField,
+    initial: Any,
+    controls: Any,
+    *,
+    dt: float,
+    n_steps: int,
+    check: CheckFn | None = None,
+    save_every: int = 1,
+    checkpoint: int | str | None = "auto",
+) -> Trajectory:
+    """Integrate ``dy/dt = vector_field(t, y, u)`` for ``n_steps`` RK4 steps.
+
+    Args:
+        vector_field: pure function ``(t, y, u) -> dy/dt`` (same PyTree as y).
+        initial: the initial state PyTree at t = 0.
+        controls: a PyTree of arrays with leading axis ``n_steps`` (one
+            control per step), or a pure function ``(t, y) -> u``.
+        dt: the step (s), a positive Python float.
+        n_steps: number of steps (static).
+        check: optional ``(t, y) -> int32 status`` for model envelopes; a
+            non-finite check is always made.
+        save_every: keep every ``save_every``-th state (must divide n_steps).
+        checkpoint: steps per rematerialised segment for reverse-mode
+            gradients: ``"auto"`` (about sqrt of the number of saved steps),
+            an int, or ``None`` (store everything; fastest backward pass,
+            memory grows with the horizon). No effect on the forward values.
+
+    Returns:
+        A :class:`Trajectory` with ``n_steps // save_every + 1`` states.
+    """
+    if not isinstance(n_steps, int) or isinstance(n_steps, bool) or n_steps < 1:
+        raise ValueError(f"n_steps must be a positive int, got {n_steps!r}")
+    if not isinstance(save_every, int) or save_every < 1 or n_steps % save_every:
+        raise ValueError(f"save_every must be a positive int dividing n_steps={n_steps}, got {save_every!r}")
+    dt = float(dt)
+    if not (dt > 0.0 and math.isfinite(dt)):
+        raise ValueError(f"dt must be a positive, finite number of seconds, got {dt!r}")
+
+    dtype = jnp.result_type(*jax.tree.leaves(initial))
+    feedback = callable(controls)
+    steps = jnp.arange(n_steps, dtype=jnp.int32)
+    xs = steps if feedback else (steps, controls)
+
+    def step(carry, x):
+        y, status, status_step = carry
+        if feedback:
+            k = x
+            t = k.astype(dtype) * dt
+            u = controls(t, y)
+        else:
+            k, u = x
+            t = k.astype(dtype) * dt
+        y_next = rk4_step(lambda tt, yy: vector_field(tt, yy, u), t, y, dt)
+        t_next = (k + 1).astype(dtype) * dt
+        code = finite_status(y_next)
+        if check is not None:
+            code = jnp.where(code == Status.OK, check(t_next, y_next).astype(jnp.int32), code)
+        first = (status == Status.OK) & (code != Status.OK)
+        status = jnp.where(first, code, status)
+        status_step = jnp.where(first, k + 1, status_step)
+        return (y_next, status, status_step), u
+
+    n_blocks = n_steps // save_every
+
+    def block(carry, xs_block):
+        carry, us = lax.scan(step, carry, xs_block)
+        return carry, (carry[0], jax.tree.map(lambda a: a[0], us))
+
+    blocked = jax.tree.map(lambda a: a.reshape((n_blocks, save_every) + a.shape[1:]), xs)
+    seg = _segment_length(n_blocks, checkpoint)
+    n_seg, tail = divmod(n_blocks, seg)
+
+    def segment(carry, xs_seg):
+        return lax.scan(block, carry, xs_seg)
+
+    if checkpoint is not None:
+        segment = jax.checkpoint(segment)
+
+    carry = (initial, jnp.int32(Status.OK), jnp.int32(-1))
+    head = jax.tree.map(lambda a: a[: n_seg * seg].reshape((n_seg, seg) + a.shape[1:]), blocked)
+    carry, (ys, us) = lax.scan(segment, carry, head)
+    ys, us = jax.tree.map(lambda a: a.reshape((n_seg * seg,) + a.shape[2:]), (ys, us))
+    if tail:
+        rest = jax.tree.map(lambda a: a[n_seg * seg :], blocked)
+        carry, (ys_t, us_t) = segment(carry, rest)
+        ys, us = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), (ys, us), (ys_t, us_t))
+
+    _, status, status_step = carry
+    states = jax.tree.map(lambda y0, a: jnp.concatenate([jnp.asarray(y0)[None], a]), initial, ys)
+    time = jnp.arange(n_blocks + 1, dtype=dtype) * (save_every * dt)
+    status_time = jnp.where(status_step >= 0, status_step.astype(dtype) * dt, jnp.nan)
+    return Trajectory(time=time, state=states, control=us, status=status, status_time=status_time)
