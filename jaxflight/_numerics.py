@@ -47,3 +47,18 @@ def safe_divide(num: jnp.ndarray, den: jnp.ndarray, floor: float = 1e-6) -> jnp.
     """
     sign = jnp.where(den < 0, -1.0, 1.0)
     return num / (sign * jnp.maximum(jnp.abs(den), floor))
+
+
+def materialize(*xs: jnp.ndarray) -> tuple[jnp.ndarray, ...]:
+    """The same values, computed once and stored (a fusion barrier for XLA).
+
+    XLA's fusion pass copies an elementwise producer into every fusion that
+    consumes it. For a sine that feeds the table gathers and the equations of
+    motion that means computing it dozens of times per derivative. A matrix
+    product is never fused on the CPU, so passing the values through a
+    product with the identity makes XLA compute them once. Exact for finite
+    values (x * 1 + 0 * y).
+    """
+    stacked = jnp.stack(xs, axis=-1)
+    out = stacked @ jnp.eye(len(xs), dtype=stacked.dtype)
+    return tuple(out[..., i] for i in range(len(xs)))

@@ -2,35 +2,52 @@
 
 The Stevens & Lewis tables are interpolated linearly between breakpoints and
 extrapolated linearly from the end segments (book, Appendix A; the Fortran
-"index trick" is, mathematically, exactly this). Here a lookup is written as a
-weight vector over the breakpoints of each axis,
+"index trick" is, mathematically, exactly this). A lookup finds the cell with
+a clamped floor index ``k`` (0 .. n-2) and the offset ``f = (x - x_k) /
+(x_{k+1} - x_k)``, which lies outside [0, 1] beyond the grid (extrapolation),
+then reads the cell's corners:
 
-    value = sum_i w_i(x) y_i                       (1-D)
-    value = sum_ij wa_i(a) Y_ij wb_j(b)            (2-D, tensor product)
+    value = (1 - f) y_k + f y_{k+1}                             (1-D)
+    value = sum over the 4 corners of the bilinear weights      (2-D)
 
-with ``w`` nonzero only at the two ends of the cell that holds ``x`` (the end
-cells when ``x`` is outside the grid, so the weights extrapolate). The weights
-are built elementwise over the breakpoints by comparison with an integer cell
-index: no gather. Under ``vmap`` this is several times faster on a CPU than
-index arithmetic followed by a gather (``benchmarks/lookup.py`` measures it),
-and one weight vector serves every table that shares the axis.
+One :class:`Cell` per axis serves every table sharing that axis.
 
 Gradients:
-  * with respect to the table values: the weights themselves (exact);
+  * with respect to the table values: the bilinear weights (exact);
   * with respect to ``x`` between breakpoints: the slope of the cell;
   * at a breakpoint: the slope of the cell to the right (one-sided), or of the
-    last cell at the last breakpoint. Never zero because of the index trick;
+    last cell at the last breakpoint -- never zero, unlike the Fortran
+    ``fix(1.1*sign(d))`` neighbour rule, whose index jumps there;
   * outside the grid: the slope of the end segment.
+
+Why a gather: ``benchmarks/lookup.py`` measures this against weights built
+elementwise over all breakpoints (one-hot "hat" weights contracted with the
+table, no gather). On the 2-core development CPU, under ``vmap`` at batch
+16,384 in float32, the gather kernel evaluated the F-16's eight 2-D tables
+about 5 times faster than the weight contraction, and its input gradient about
+9 times faster (the opposite of what an earlier prototype suggested).
 """
 
 from __future__ import annotations
 
-from typing import Sequence
-
 import jax.numpy as jnp
 import numpy as np
+from jax import lax
 
 from jaxflight._pytree import pytree_dataclass, static
+
+
+@pytree_dataclass
+class Cell:
+    """Where a value falls on an axis: the cell index and the offset in it.
+
+    Attributes:
+        index: int32 index k of the cell [x_k, x_{k+1}] (end cells outside).
+        offset: (x - x_k) / (x_{k+1} - x_k); below 0 or above 1 outside the grid.
+    """
+
+    index: jnp.ndarray
+    offset: jnp.ndarray
 
 
 @pytree_dataclass
@@ -66,52 +83,22 @@ class Axis:
     def upper(self) -> float:
         return self.breakpoints[-1]
 
-    def weights(self, x: jnp.ndarray) -> jnp.ndarray:
-        """Interpolation weights over the breakpoints for a scalar ``x``.
-
-        Returns an array of shape ``(size,)`` whose dot product with the
-        table values along this axis is the interpolated (or linearly
-        extrapolated) value.
-        """
-        return interp_weights(self.breakpoints, x)
-
-
-def _is_uniform(bp: np.ndarray) -> bool:
-    steps = np.diff(bp)
-    return bool(np.allclose(steps, steps[0], rtol=1e-12, atol=0.0))
-
-
-def interp_weights(breakpoints: Sequence[float], x: jnp.ndarray) -> jnp.ndarray:
-    """Piecewise-linear interpolation weights of scalar ``x`` over ``breakpoints``.
-
-    ``breakpoints`` must be a static, strictly increasing sequence. The cell
-    index ``k`` (0 .. n-2) is the cell whose left end is the last breakpoint
-    not above ``x``, clamped to the end cells; the weights are ``1 - f`` at
-    ``k`` and ``f`` at ``k + 1`` with ``f = (x - x_k) / (x_{k+1} - x_k)``,
-    which may lie outside [0, 1] (linear extrapolation).
-    """
-    bp = np.asarray(breakpoints, dtype=float)
-    n = bp.size
-    x = jnp.asarray(x)
-    dtype = x.dtype if jnp.issubdtype(x.dtype, jnp.floating) else jnp.result_type(float)
-    x = x.astype(dtype)
-    idx = jnp.arange(n, dtype=dtype)
-    if _is_uniform(bp):
-        step = float(bp[1] - bp[0])
-        s = (x - float(bp[0])) / step
-        k = jnp.clip(jnp.floor(s), 0, n - 2)
-        frac = s - k
-    else:
-        # number of interior breakpoints at or below x = index of the cell
-        interior = jnp.asarray(bp[1:-1], dtype=dtype)
-        k = jnp.sum((x >= interior).astype(dtype))
-        left = jnp.asarray(bp[:-1], dtype=dtype)
-        width = jnp.asarray(np.diff(bp), dtype=dtype)
-        in_cell = idx[:-1] == k
-        x_k = jnp.sum(jnp.where(in_cell, left, 0.0))
-        h_k = jnp.sum(jnp.where(in_cell, width, 0.0))
-        frac = (x - x_k) / h_k
-    return jnp.where(idx == k, 1.0 - frac, 0.0) + jnp.where(idx == k + 1, frac, 0.0)
+    def cell(self, x: jnp.ndarray) -> Cell:
+        """The :class:`Cell` of a scalar ``x`` (in the axis' unit)."""
+        bp = np.asarray(self.breakpoints)
+        n = bp.size
+        x = jnp.asarray(x)
+        if not jnp.issubdtype(x.dtype, jnp.floating):
+            x = x.astype(jnp.result_type(float))
+        steps = np.diff(bp)
+        if np.allclose(steps, steps[0], rtol=1e-12, atol=0.0):
+            s = (x - float(bp[0])) / float(steps[0])  # Python floats: keep the dtype of x
+            k = jnp.clip(jnp.floor(s), 0, n - 2)
+            return Cell(index=k.astype(jnp.int32), offset=s - k)
+        k = jnp.sum(x >= jnp.asarray(bp[1:-1], x.dtype)).astype(jnp.int32)  # interior breakpoints <= x
+        left = jnp.asarray(bp[:-1], x.dtype)[k]
+        width = jnp.asarray(steps, x.dtype)[k]
+        return Cell(index=k, offset=(x - left) / width)
 
 
 @pytree_dataclass
@@ -141,11 +128,14 @@ class Table1D:
             raise ValueError(f"table over axis {self.axis.name!r}: values must be finite")
 
     def __call__(self, x: jnp.ndarray) -> jnp.ndarray:
-        return self.at(self.axis.weights(x))
+        return self.at(self.axis.cell(x))
 
-    def at(self, w: jnp.ndarray) -> jnp.ndarray:
-        """Value for precomputed weights ``w`` of this table's axis."""
-        return jnp.tensordot(w, self.values, axes=(0, 0))
+    def at(self, c: Cell) -> jnp.ndarray:
+        """Value at a precomputed :class:`Cell` of this table's axis."""
+        v = self.values
+        pair = lax.dynamic_slice_in_dim(v, c.index, 2, axis=0)  # one gather: both ends of the cell
+        f = c.offset.reshape(c.offset.shape + (1,) * (v.ndim - 1))
+        return (1.0 - f) * pair[0] + f * pair[1]
 
 
 @pytree_dataclass
@@ -154,7 +144,9 @@ class Table2D:
 
     Attributes:
         row_axis, col_axis: the breakpoints of the first and second axis.
-        values: array of shape ``(row_axis.size, col_axis.size)``.
+        values: array of shape ``(row_axis.size, col_axis.size)``, or with
+            trailing dimensions for several quantities over the same axes
+            (one lookup then reads all of them).
     """
 
     values: jnp.ndarray
@@ -165,7 +157,7 @@ class Table2D:
         """Raise ``ValueError`` if ``values`` does not fit the axes (call on
         unbatched tables; PyTree rebuilding skips this on purpose)."""
         want = (self.row_axis.size, self.col_axis.size)
-        if tuple(np.shape(self.values)) != want:
+        if tuple(np.shape(self.values))[:2] != want:
             raise ValueError(
                 f"table over ({self.row_axis.name!r}, {self.col_axis.name!r}): values must have shape "
                 f"{want}, got {tuple(np.shape(self.values))}"
@@ -174,8 +166,29 @@ class Table2D:
             raise ValueError(f"table over ({self.row_axis.name!r}, {self.col_axis.name!r}): values must be finite")
 
     def __call__(self, a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
-        return self.at(self.row_axis.weights(a), self.col_axis.weights(b))
+        return self.at(self.row_axis.cell(a), self.col_axis.cell(b))
 
-    def at(self, wa: jnp.ndarray, wb: jnp.ndarray) -> jnp.ndarray:
-        """Value for precomputed weights ``wa`` (rows) and ``wb`` (columns)."""
-        return wa @ self.values @ wb
+    def at(self, ca: Cell, cb: Cell) -> jnp.ndarray:
+        """Value at precomputed cells ``ca`` (rows) and ``cb`` (columns)."""
+        v = self.values
+        zeros = (jnp.int32(0),) * (v.ndim - 2)
+        # one gather reads the cell's four corners (and every stacked table)
+        corners = lax.dynamic_slice(v, (ca.index, cb.index) + zeros, (2, 2) + v.shape[2:])
+        trailing = (1,) * (v.ndim - 2)
+        fa, fb = ca.offset.reshape(ca.offset.shape + trailing), cb.offset.reshape(cb.offset.shape + trailing)
+        low = (1.0 - fb) * corners[0, 0] + fb * corners[0, 1]
+        high = (1.0 - fb) * corners[1, 0] + fb * corners[1, 1]
+        return (1.0 - fa) * low + fa * high
+
+
+def stack(*tables: Table2D) -> Table2D:
+    """One table holding several tables over the same axes (trailing axis).
+
+    A lookup of the stacked table reads all of them at the cost of one; the
+    stacking itself is done once per call, outside any ``vmap`` batch.
+    """
+    first = tables[0]
+    for t in tables[1:]:
+        if (t.row_axis, t.col_axis) != (first.row_axis, first.col_axis):
+            raise ValueError("stack: tables must share both axes")
+    return Table2D(values=jnp.stack([t.values for t in tables], axis=-1), row_axis=first.row_axis, col_axis=first.col_axis)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from jaxflight._pytree import pytree_dataclass
-from jaxflight._tables import Table2D
+from jaxflight._tables import Table2D, stack
 
 AFTERBURNER_POWER = 50.0
 """Power (percent) at and above which the afterburner is lit."""
@@ -87,12 +87,8 @@ def thrust(engine: EngineParams, power: jnp.ndarray, altitude: jnp.ndarray, mach
     maximum, linearly in power.
     """
     altitude = jnp.maximum(altitude, 0.0)  # book: "if alt < 0: alt = 0.01"
-    axes = engine.idle
-    wa = axes.row_axis.weights(altitude)
-    wm = axes.col_axis.weights(mach)
-    t_idle = engine.idle.at(wa, wm)
-    t_mil = engine.military.at(wa, wm)
-    t_max = engine.maximum.at(wa, wm)
+    tables = stack(engine.idle, engine.military, engine.maximum)
+    t_idle, t_mil, t_max = tables.at(tables.row_axis.cell(altitude), tables.col_axis.cell(mach))
     dry = t_idle + (t_mil - t_idle) * power * 0.02
     wet = t_mil + (t_max - t_mil) * (power - AFTERBURNER_POWER) * 0.02
     return jnp.where(power < AFTERBURNER_POWER, dry, wet)

@@ -12,6 +12,8 @@ from jaxflight.f16._model import (
     envelope_status,
     outputs,
 )
+from jaxflight.f16._simulate import simulate
+from jaxflight.f16._trim import TrimResult, trim
 from jaxflight.f16._params import (
     DAMPING_NAMES,
     Actuators,
@@ -25,5 +27,6 @@ from jaxflight.f16._params import (
 __all__ = [
     "AeroTables", "Actuators", "AirData", "CONTROL_NAMES", "Controls", "DAMPING_NAMES", "F16Params",
     "InertiaTerms", "MIN_AIRSPEED", "Outputs", "STATE_NAMES", "State", "air_data", "book_inertia_terms",
-    "default_params", "derivatives", "envelope_status", "outputs", "stevens_lewis_xdot",
+    "TrimResult", "default_params", "derivatives", "envelope_status", "outputs", "simulate",
+    "stevens_lewis_xdot", "trim",
 ]  # fmt: skip

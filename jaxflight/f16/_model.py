@@ -16,10 +16,13 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+from jax import lax
 
 from jaxflight import atmosphere as _atmosphere
+from jaxflight import _tables
 from jaxflight import engine as _engine
-from jaxflight._numerics import safe_arcsin, safe_arctan2, safe_divide, safe_norm
+from jaxflight._tables import Table1D
+from jaxflight._numerics import materialize, safe_arcsin, safe_arctan2, safe_divide, safe_norm
 from jaxflight._pytree import pytree_dataclass
 from jaxflight.f16._params import (
     AILERON_FULL,
@@ -151,9 +154,12 @@ class _Rotation:
     """The 3-2-1 Euler rotation NED -> body, from sines and cosines once."""
 
     def __init__(self, phi, theta, psi):
-        self.sphi, self.cphi = jnp.sin(phi), jnp.cos(phi)
-        self.sth, self.cth = jnp.sin(theta), jnp.cos(theta)
-        self.spsi, self.cpsi = jnp.sin(psi), jnp.cos(psi)
+        # The barrier makes XLA compute each sine and cosine once: without it,
+        # its fusion pass copies them into every consumer (about 150
+        # transcendentals per derivative instead of 6).
+        self.sphi, self.cphi, self.sth, self.cth, self.spsi, self.cpsi = materialize(
+            jnp.sin(phi), jnp.cos(phi), jnp.sin(theta), jnp.cos(theta), jnp.sin(psi), jnp.cos(psi)
+        )
 
     def to_body(self, n, e, d):
         sphi, cphi, sth, cth, spsi, cpsi = self.sphi, self.cphi, self.sth, self.cth, self.spsi, self.cpsi
@@ -177,20 +183,22 @@ def position_ned(state: State) -> jnp.ndarray:
 
 
 def _air_data(params: F16Params, state: State, rot: _Rotation, wind: Wind, t) -> AirData:
-    wn, we, wd = (c for c in wind(t, position_ned(state)))
+    wn, we, wd = (c for c in jnp.asarray(wind(t, position_ned(state)), state.u.dtype))
     wx, wy, wz = rot.to_body(wn, we, wd)
     ua, va, wa = state.u - wx, state.v - wy, state.w - wz
     airspeed = safe_norm(jnp.stack([ua, va, wa]), axis=0)
     atm = _atmosphere.evaluate(params.atmosphere, state.h)
-    return AirData(
-        airspeed=airspeed,
-        alpha=safe_arctan2(wa, ua),
-        beta=safe_arcsin(va / airspeed),
-        mach=airspeed / atm.speed_of_sound,
-        dynamic_pressure=0.5 * atm.density * airspeed**2,
-        density=atm.density,
-        wind_body=jnp.stack([wx, wy, wz]),
+    alpha, beta, mach, qbar, rho = materialize(
+        safe_arctan2(wa, ua),
+        safe_arcsin(va / airspeed),
+        airspeed / atm.speed_of_sound,
+        0.5 * atm.density * airspeed**2,
+        atm.density,
     )
+    return AirData(
+        airspeed=airspeed, alpha=alpha, beta=beta, mach=mach, dynamic_pressure=qbar, density=rho,
+        wind_body=jnp.stack([wx, wy, wz]),
+    )  # fmt: skip
 
 
 def air_data(params: F16Params, state: State, wind: Wind | None = None, t=0.0) -> AirData:
@@ -216,36 +224,25 @@ def _loads(params: F16Params, state: State, surfaces, air: AirData):
     aero = params.aero
     el, ail, rdr = surfaces
     alpha, beta, vt = air.alpha, air.beta, air.airspeed
-    wa = aero.cx.row_axis.weights(alpha)
-    we = aero.cx.col_axis.weights(el)
-    wb5 = aero.cl.col_axis.weights(beta)
-    wb10 = aero.dlda.col_axis.weights(beta)
+    ca = aero.cx.row_axis.cell(alpha)
+    # tables sharing both axes are read in one lookup each
+    cx_t, cm_t = _tables.stack(aero.cx, aero.cm).at(ca, aero.cx.col_axis.cell(el)).T
+    cl_t, cn_t = _tables.stack(aero.cl, aero.cn).at(ca, aero.cl.col_axis.cell(beta)).T
+    dlda, dldr, dnda, dndr = _tables.stack(aero.dlda, aero.dldr, aero.dnda, aero.dndr).at(ca, aero.dlda.col_axis.cell(beta)).T
+    by_alpha = Table1D(jnp.concatenate([aero.cz.values[:, None], aero.damping.values], axis=1), aero.cz.axis).at(ca)
+    cz_t, cxq, cyr, cyp, czq, clr, clp, cmq, cnr, cnp = (by_alpha[i] for i in range(10))
     dail = ail / AILERON_FULL
     drdr = rdr / RUDDER_FULL
-
-    damp = aero.damping.at(wa)
-    cxq, cyr, cyp, czq, clr, clp, cmq, cnr, cnp = (damp[i] for i in range(9))
     cq = safe_divide(params.chord * state.q, 2.0 * vt)
     b2v = safe_divide(params.span, 2.0 * vt)
     dxcg = params.xcg_ref - params.xcg
 
-    cx = aero.cx.at(wa, we) + cq * cxq
+    cx = cx_t + cq * cxq
     cy = aero.cy_beta * beta + aero.cy_aileron * dail + aero.cy_rudder * drdr + b2v * (cyr * state.r + cyp * state.p)
-    cz = aero.cz.at(wa) * (1.0 - (CZ_BETA_SCALE * beta) ** 2) + aero.cz_elevator * (el / ELEVATOR_CZ_FULL) + cq * czq
-    cl = (
-        aero.cl.at(wa, wb5)
-        + aero.dlda.at(wa, wb10) * dail
-        + aero.dldr.at(wa, wb10) * drdr
-        + b2v * (clr * state.r + clp * state.p)
-    )
-    cm = aero.cm.at(wa, we) + cq * cmq + cz * dxcg
-    cn = (
-        aero.cn.at(wa, wb5)
-        + aero.dnda.at(wa, wb10) * dail
-        + aero.dndr.at(wa, wb10) * drdr
-        + b2v * (cnr * state.r + cnp * state.p)
-        - cy * dxcg * params.chord / params.span
-    )
+    cz = cz_t * (1.0 - (CZ_BETA_SCALE * beta) ** 2) + aero.cz_elevator * (el / ELEVATOR_CZ_FULL) + cq * czq
+    cl = cl_t + dlda * dail + dldr * drdr + b2v * (clr * state.r + clp * state.p)
+    cm = cm_t + cq * cmq + cz * dxcg
+    cn = cn_t + dnda * dail + dndr * drdr + b2v * (cnr * state.r + cnp * state.p) - cy * dxcg * params.chord / params.span
     qs = air.dynamic_pressure * params.wing_area
     force = (qs * cx, qs * cy, qs * cz)
     moment = (qs * params.span * cl, qs * params.chord * cm, qs * params.span * cn)
@@ -310,12 +307,12 @@ def _derivatives(params: F16Params, state: State, controls: Controls, wind: Wind
     else:
         el_dot = ail_dot = rdr_dot = jnp.zeros_like(state.elevator)
 
-    dstate = State(
-        u=u_dot, v=v_dot, w=w_dot, p=p_dot, q=q_dot, r=r_dot,
-        phi=phi_dot, theta=theta_dot, psi=psi_dot,
-        x=n_dot, y=e_dot, h=-d_dot,
-        power=power_dot, elevator=el_dot, aileron=ail_dot, rudder=rdr_dot,
-    )  # fmt: skip
+    # Materialised so that XLA does not copy this whole computation into each
+    # consumer when RK4 chains four evaluations (compile time and speed).
+    dstate = State(*materialize(
+        u_dot, v_dot, w_dot, p_dot, q_dot, r_dot, phi_dot, theta_dot, psi_dot,
+        n_dot, e_dot, -d_dot, power_dot, el_dot, ail_dot, rdr_dot,
+    ))  # fmt: skip
     extras = (rot, air, surfaces, (fx, fy, fz), (mx, my, mz), thrust)
     return dstate, extras
 

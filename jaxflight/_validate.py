@@ -1,0 +1,52 @@
+"""Argument checks shared by the public entry points (trace-time, never in a loop)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import jax
+import numpy as np
+
+
+def concrete(x: Any) -> np.ndarray | None:
+    """``x`` as a NumPy array if it is a concrete value, ``None`` under tracing."""
+    try:
+        return np.asarray(x)
+    except (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError, TypeError):
+        return None
+
+
+def check_range(name: str, value: Any, lower: float, upper: float, unit: str, hint: str = "") -> None:
+    """Raise ``ValueError`` if a concrete ``value`` is non-finite or outside [lower, upper].
+
+    Traced values are not checked here (a per-sample status covers them).
+    """
+    arr = concrete(value)
+    if arr is None:
+        return
+    if arr.dtype.kind not in "fiu":
+        raise TypeError(f"{name} must be a number in {unit}, got dtype {arr.dtype}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if np.any(arr < lower) or np.any(arr > upper):
+        raise ValueError(f"{name} must be within [{lower:g}, {upper:g}] {unit}, got {value!r}{hint}")
+
+
+def steps_for(duration: float | None, n_steps: int | None, dt: float) -> int:
+    """The number of fixed steps of ``dt`` (s) for a ``duration`` (s) or ``n_steps``."""
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+    if n_steps is not None:
+        if duration is not None:
+            raise ValueError("give either duration (s) or n_steps, not both")
+        if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
+            raise ValueError(f"n_steps must be a positive int, got {n_steps!r}")
+        return int(n_steps)
+    if duration is None:
+        raise ValueError("give the rollout length: duration (s) or n_steps")
+    duration = float(duration)
+    steps = round(duration / dt)
+    if not (math.isfinite(duration) and duration > 0) or steps < 1 or abs(steps * dt - duration) > 1e-9 * max(1.0, duration):
+        raise ValueError(f"duration={duration!r} s must be a positive whole number of steps of dt={dt!r} s")
+    return steps
