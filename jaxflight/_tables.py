@@ -93,8 +93,12 @@ class Axis:
         steps = np.diff(bp)
         if np.allclose(steps, steps[0], rtol=1e-12, atol=0.0):
             s = (x - float(bp[0])) / float(steps[0])  # Python floats: keep the dtype of x
-            k = jnp.clip(jnp.floor(s), 0, n - 2)
-            return Cell(index=k.astype(jnp.int32), offset=s - k)
+            k = jnp.clip(jnp.floor(s), 0, n - 2).astype(jnp.int32)
+            # floor of a rounded quotient can land one cell off right at a
+            # breakpoint; compare with the stored breakpoints to settle it
+            points = jnp.asarray(bp, x.dtype)
+            k = k + ((k < n - 2) & (x >= points[k + 1])).astype(jnp.int32) - ((k > 0) & (x < points[k])).astype(jnp.int32)
+            return Cell(index=k, offset=(x - points[k]) / float(steps[0]))
         k = jnp.sum(x >= jnp.asarray(bp[1:-1], x.dtype)).astype(jnp.int32)  # interior breakpoints <= x
         left = jnp.asarray(bp[:-1], x.dtype)[k]
         width = jnp.asarray(steps, x.dtype)[k]

@@ -47,8 +47,12 @@ def commanded_power(throttle: jnp.ndarray) -> jnp.ndarray:
 
 
 def throttle_for_power(power: jnp.ndarray) -> jnp.ndarray:
-    """Inverse of :func:`commanded_power`: the throttle (0-1) commanding ``power`` (%)."""
-    return jnp.where(power <= AFTERBURNER_POWER, power / 64.94, (power + 117.38) / 217.38)
+    """Inverse of :func:`commanded_power`: the throttle (0-1) commanding ``power`` (%).
+
+    The book's gearing is discontinuous at throttle 0.77 (50.0038 % from
+    below, 50.0026 % from above); the lower branch is used up to its end.
+    """
+    return jnp.where(power <= 64.94 * 0.77, power / 64.94, (power + 117.38) / 217.38)
 
 
 def _rtau(dp: jnp.ndarray) -> jnp.ndarray:
@@ -80,13 +84,13 @@ def thrust(engine: EngineParams, power: jnp.ndarray, altitude: jnp.ndarray, mach
         engine: the thrust tables.
         power: power state (%).
         altitude: geometric altitude (m); below sea level the sea-level row is
-            used (the book clamps altitude at 0).
+            used (the book substitutes 0.01 ft for negative altitudes; here 0).
         mach: Mach number.
 
     Below 50 % power thrust blends idle to military, above it military to
     maximum, linearly in power.
     """
-    altitude = jnp.maximum(altitude, 0.0)  # book: "if alt < 0: alt = 0.01"
+    altitude = jnp.maximum(altitude, 0.0)  # book: "if alt < 0: alt = 0.01" (ft)
     tables = stack(engine.idle, engine.military, engine.maximum)
     t_idle, t_mil, t_max = tables.at(tables.row_axis.cell(altitude), tables.col_axis.cell(mach))
     dry = t_idle + (t_mil - t_idle) * power * 0.02

@@ -57,8 +57,10 @@ class Trajectory:
 
     @property
     def final(self) -> Any:
-        """The state at the end of the rollout."""
-        return jax.tree.map(lambda a: a[-1], self.state)
+        """The state at the end of the rollout (also for a vmapped batch:
+        the time axis is the one after the batch axes of ``time``)."""
+        index = (slice(None),) * (jnp.ndim(self.time) - 1) + (-1,)
+        return jax.tree.map(lambda a: a[index], self.state)
 
 
 def rk4_step(f: Callable[[jnp.ndarray, Any], Any], t: jnp.ndarray, y: Any, dt: float) -> Any:
@@ -181,6 +183,6 @@ def rollout(
 
     _, status, status_step = carry
     states = jax.tree.map(lambda y0, a: jnp.concatenate([jnp.asarray(y0)[None], a]), initial, ys)
-    time = jnp.arange(n_blocks + 1, dtype=dtype) * (save_every * dt)
+    time = (jnp.arange(n_blocks + 1) * save_every).astype(dtype) * dt  # step index first, then one product
     status_time = jnp.where(status_step >= 0, status_step.astype(dtype) * dt, jnp.nan)
     return Trajectory(time=time, state=states, control=us, status=status, status_time=status_time)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from typing import Callable
 
 import jax
@@ -87,8 +88,22 @@ def simulate(
     else:
         raise TypeError(f"controls must be jaxflight.f16.Controls or a function (t, state) -> Controls, got {type(controls).__name__}")
 
+    if callable(schedule):
+        return _rollout(params, initial, None, wind, schedule, n, float(dt), save_every, checkpoint, check_envelope)
+    return _rollout(params, initial, schedule, wind, None, n, float(dt), save_every, checkpoint, check_envelope)
+
+
+@functools.partial(jax.jit, static_argnums=(4, 5, 6, 7, 8, 9))
+def _rollout(params, initial, schedule, wind, control_fn, n_steps, dt, save_every, checkpoint, check_envelope):
+    """The compiled rollout (cached per structure, static settings and control function)."""
+
     def field(t, y, u):
         return _derivatives(params, y, u, wind, t)[0]
 
-    check = (lambda t, y: envelope_status(params, y, wind, t)) if check_envelope else None
-    return integrate.rollout(field, initial, schedule, dt=dt, n_steps=n, check=check, save_every=save_every, checkpoint=checkpoint)
+    def check(t, y):
+        return envelope_status(params, y, wind, t)
+
+    return integrate.rollout(
+        field, initial, schedule if control_fn is None else control_fn, dt=dt, n_steps=n_steps,
+        check=check if check_envelope else None, save_every=save_every, checkpoint=checkpoint,
+    )  # fmt: skip

@@ -13,6 +13,7 @@ respect to the flight condition by the implicit function theorem
 
 from __future__ import annotations
 
+import functools
 import math
 
 import jax
@@ -183,9 +184,17 @@ def trim(
             f"end at Mach 1 and trim extrapolates them only up to Mach {MAX_TRIM_MACH}"
         )
     tol = _default_tol(dtype) if tol is None else float(tol)
-    condition = (airspeed, altitude, gamma, turn_rate)
-    probe_state, probe_controls = _unpack(_initial_guess(params, condition), airspeed, altitude, turn_rate)
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
+        raise ValueError(f"max_iter must be a positive int, got {max_iter!r}")
+    probe_state, probe_controls = _unpack(_initial_guess(params, (airspeed, altitude, gamma, turn_rate)), airspeed, altitude, turn_rate)
     _check(params, probe_state, probe_controls, wind)
+    return _solve(params, airspeed, altitude, gamma, turn_rate, wind, tol, max_iter)
+
+
+@functools.partial(jax.jit, static_argnames=("tol", "max_iter"))
+def _solve(params, airspeed, altitude, gamma, turn_rate, wind, tol, max_iter) -> TrimResult:
+    dtype = airspeed.dtype
+    condition = (airspeed, altitude, gamma, turn_rate)
 
     def f(z):
         return _residual(params, z, condition)

@@ -1,0 +1,111 @@
+"""The ``jaxflight`` command line.
+
+Degrees and knots never appear inside the package; this is the edge where a
+person types and reads values, so options are in m, m/s, s and degrees as
+their names say, and are converted to SI here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+
+
+def _positive(kind):
+    def parse(text: str):
+        value = kind(text)
+        if not (value > 0 and math.isfinite(value)):
+            raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+        return value
+
+    return parse
+
+
+def _finite(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+    return value
+
+
+def _fly(args: argparse.Namespace) -> int:
+    import jax
+
+    jax.config.update("jax_enable_x64", not args.float32)
+    import jax.numpy as jnp
+
+    from jaxflight import Status, Wind, f16
+    from jaxflight.status import describe
+
+    dtype = jnp.float32 if args.float32 else jnp.float64
+    params = f16.default_params(dtype, atmosphere_model=args.atmosphere)
+    wind = Wind.constant(north=args.wind_north, east=args.wind_east, down=0.0)
+    try:
+        trimmed = f16.trim(
+            params, args.airspeed, args.altitude, gamma=math.radians(args.gamma_deg),
+            turn_rate=math.radians(args.turn_rate_deg), wind=wind,
+        )  # fmt: skip
+    except ValueError as exc:
+        print(f"jaxflight fly: {exc}", file=sys.stderr)
+        return 2
+    if int(trimmed.status) != Status.OK:
+        print(f"jaxflight fly: trim failed: {describe(trimmed.status)}", file=sys.stderr)
+        return 1
+    s, c = trimmed.state, trimmed.controls
+    print(f"Trimmed F-16 at {args.airspeed:g} m/s, {args.altitude:g} m, gamma {args.gamma_deg:g} deg, "
+          f"turn rate {args.turn_rate_deg:g} deg/s ({int(trimmed.iterations)} Newton iterations, "
+          f"largest residual {float(jnp.max(jnp.abs(trimmed.residual))):.1e}):")  # fmt: skip
+    alpha = float(f16.air_data(params, s, wind).alpha)
+    print(f"  alpha {math.degrees(alpha):8.4f} deg"
+          f"   theta {math.degrees(float(s.theta)):8.4f} deg   phi {math.degrees(float(s.phi)):8.4f} deg")  # fmt: skip
+    print(f"  throttle {float(c.throttle):.4f}   elevator {math.degrees(float(c.elevator)):8.4f} deg   "
+          f"aileron {math.degrees(float(c.aileron)):7.4f} deg   rudder {math.degrees(float(c.rudder)):7.4f} deg")  # fmt: skip
+    start = time.perf_counter()
+    traj = f16.simulate(params, s, c, duration=args.duration, dt=args.dt, wind=wind)
+    jax.block_until_ready(traj.state.h)
+    elapsed = time.perf_counter() - start
+    air = jax.vmap(lambda st: f16.air_data(params, st, wind))(traj.state)
+    end = traj.final
+    print(f"Flew {args.duration:g} s at dt {args.dt:g} s ({len(traj.time) - 1} RK4 steps, {elapsed:.1f} s incl. compile); "
+          f"status: {describe(traj.status)}")  # fmt: skip
+    print(f"  airspeed {float(air.airspeed[-1]):.4f} m/s (largest deviation {float(jnp.max(jnp.abs(air.airspeed - args.airspeed))):.2e} m/s)")
+    print(f"  altitude {float(end.h):.4f} m (largest deviation {float(jnp.max(jnp.abs(traj.state.h - args.altitude))):.2e} m)")
+    print(f"  position north {float(end.x):.1f} m, east {float(end.y):.1f} m; heading {math.degrees(float(end.psi)):.2f} deg")
+    return 0 if int(traj.status) == Status.OK else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="jaxflight", description="Differentiable, batched flight simulation in JAX.")
+    sub = parser.add_subparsers(dest="command")
+    fly = sub.add_parser("fly", help="trim the Stevens & Lewis F-16 and fly it (the default command)")
+    fly.add_argument("--airspeed", type=_positive(float), default=200.0, help="true airspeed, m/s (default 200)")
+    fly.add_argument("--altitude", type=_finite, default=3000.0, help="altitude, m (default 3000)")
+    fly.add_argument("--gamma-deg", type=_finite, default=0.0, help="flight-path angle, deg (default 0)")
+    fly.add_argument("--turn-rate-deg", type=_finite, default=0.0, help="coordinated turn rate, deg/s (default 0)")
+    fly.add_argument("--wind-north", type=_finite, default=0.0, help="wind towards north, m/s (default 0)")
+    fly.add_argument("--wind-east", type=_finite, default=0.0, help="wind towards east, m/s (default 0)")
+    fly.add_argument("--duration", type=_positive(float), default=60.0, help="flight time, s (default 60)")
+    fly.add_argument("--dt", type=_positive(float), default=0.01, help="RK4 step, s (default 0.01)")
+    fly.add_argument("--atmosphere", choices=("stevens_lewis", "isa1976"), default="stevens_lewis")
+    fly.add_argument("--float32", action="store_true", help="compute in float32 (default float64)")
+    fly.set_defaults(run=_fly)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help"):
+        argv = ["fly", *argv]
+    args = parser.parse_args(argv)
+    try:
+        return args.run(args)
+    except ValueError as exc:
+        print(f"jaxflight {args.command}: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

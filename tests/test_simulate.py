@@ -1,0 +1,192 @@
+"""Rollouts of the rigid-body F-16: invariants, wind, status, gradients."""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxflight import Status, Wind, f16
+
+
+@pytest.fixture(scope="module")
+def params():
+    return f16.default_params()
+
+
+@pytest.fixture(scope="module")
+def trimmed(params):
+    return f16.trim(params, 200.0, 3000.0)
+
+
+def test_trimmed_flight_holds_for_60_s(params):
+    conditions = [(150.0, 1000.0), (200.0, 3000.0), (260.0, 8000.0)]
+    trims = jax.vmap(lambda v, h: f16.trim(params, v, h))(*(jnp.asarray(c) for c in zip(*conditions)))
+    traj = jax.vmap(lambda s, c: f16.simulate(params, s, c, duration=60.0))(trims.state, trims.controls)
+    assert np.all(np.asarray(traj.status) == Status.OK)
+    air = jax.vmap(jax.vmap(lambda s: f16.air_data(params, s)))(traj.state)
+    for i, (speed, height) in enumerate(conditions):
+        assert float(jnp.max(jnp.abs(air.airspeed[i] - speed))) < 0.01
+        assert float(jnp.max(jnp.abs(traj.state.h[i] - height))) < 0.5
+        # and it went somewhere: straight north at the trim speed
+        assert float(traj.final.x[i]) == pytest.approx(speed * 60.0, rel=1e-6)
+
+
+def test_time_axis_comes_from_the_step_index(params, trimmed):
+    traj = f16.simulate(params, trimmed.state, trimmed.controls, n_steps=700, dt=0.01)
+    assert traj.time.shape == (701,)
+    np.testing.assert_array_equal(np.asarray(traj.time), np.arange(701) * 0.01)
+    assert float(traj.time[-1]) == 7.0
+
+
+def test_crosswind_drift(params):
+    """Trimmed relative to the air in a uniform 20 m/s crosswind, the aircraft
+    keeps its air-relative state and its ground track drifts by the wind."""
+    wind = Wind.constant(east=20.0)
+    trim = f16.trim(params, 200.0, 3000.0, wind=wind)
+    traj = f16.simulate(params, trim.state, trim.controls, duration=60.0, wind=wind)
+    assert int(traj.status) == Status.OK
+    air = jax.vmap(lambda s: f16.air_data(params, s, wind))(traj.state)
+    assert float(jnp.max(jnp.abs(air.airspeed - 200.0))) < 0.01
+    assert float(jnp.max(jnp.abs(air.alpha - air.alpha[0]))) < 1e-6
+    assert float(jnp.max(jnp.abs(air.beta))) < 1e-6
+    t = np.asarray(traj.time)
+    # the air mass moves east at 20 m/s; the aircraft flies north through it at 200 m/s
+    error = np.hypot(np.asarray(traj.state.x) - 200.0 * t, np.asarray(traj.state.y) - 20.0 * t)
+    assert error.max() < 1.0
+    assert float(jnp.max(jnp.abs(traj.state.h - 3000.0))) < 0.5
+
+
+def test_wind_varying_with_position(params, trimmed):
+    """A wind that is a function of position: a linear shear in altitude."""
+    def shear(data, t, position):
+        return jnp.stack([jnp.zeros(()), data * (-position[2]) / 3000.0, jnp.zeros(())])
+
+    wind = Wind.from_function(shear, data=jnp.asarray(10.0))
+    traj = f16.simulate(params, trimmed.state, trimmed.controls, duration=2.0, wind=wind)
+    calm = f16.simulate(params, trimmed.state, trimmed.controls, duration=2.0)
+    assert int(traj.status) == Status.OK
+    # a sudden 10 m/s sideways air velocity: the aircraft sees sideslip
+    beta = f16.air_data(params, trimmed.state, wind).beta
+    assert float(beta) == pytest.approx(-math.asin(10.0 / math.hypot(200.0, 10.0)), rel=1e-9)
+    assert float(jnp.abs(traj.final.psi - calm.final.psi)) > 1e-3
+
+
+def test_control_forms_agree(params, trimmed):
+    c = trimmed.controls
+    n = 300
+    const = f16.simulate(params, trimmed.state, c, n_steps=n)
+    arrays = f16.simulate(params, trimmed.state, jax.tree.map(lambda a: jnp.full((n,), a), c))
+    feedback = f16.simulate(params, trimmed.state, lambda t, s: c, n_steps=n)
+    for other in (arrays, feedback):
+        for name in ("u", "w", "q", "theta", "x", "h"):
+            np.testing.assert_array_equal(getattr(other.state, name), getattr(const.state, name))
+
+
+def test_feedback_controls_see_time_and_state(params, trimmed):
+    """A pitch-rate damper holding q ~ 0 after an elevator doublet ends."""
+    c0 = trimmed.controls
+
+    def law(t, s):
+        doublet = jnp.where(t < 1.0, 0.02, jnp.where(t < 2.0, -0.02, 0.0))
+        return c0.replace(elevator=c0.elevator + doublet - 0.5 * s.q)
+
+    traj = f16.simulate(params, trimmed.state, law, duration=4.0)
+    np.testing.assert_allclose(np.asarray(traj.control.elevator[:50]), float(c0.elevator) + 0.02 - 0.5 * np.asarray(traj.state.q[:50]), rtol=1e-12)
+    assert float(jnp.max(jnp.abs(traj.state.q))) > 1e-3
+
+
+def test_save_every_and_checkpointing_do_not_change_values(params, trimmed):
+    doublet = jax.tree.map(lambda a: jnp.full((600,), a), trimmed.controls)
+    doublet = doublet.replace(elevator=doublet.elevator.at[:100].add(0.03))
+    full = f16.simulate(params, trimmed.state, doublet, checkpoint=None)
+    sparse = f16.simulate(params, trimmed.state, doublet, save_every=20, checkpoint=7)
+    np.testing.assert_array_equal(np.asarray(sparse.time), np.asarray(full.time)[::20])
+    for name in ("u", "q", "theta", "h"):
+        np.testing.assert_array_equal(getattr(sparse.state, name), getattr(full.state, name)[::20])
+
+
+def test_actuator_follows_first_order_lag_and_rate_limit(params, trimmed):
+    small = f16.simulate(params, trimmed.state, trimmed.controls.replace(elevator=trimmed.controls.elevator + 0.01), duration=0.3, dt=0.001)
+    t = np.asarray(small.time)
+    expected = float(trimmed.controls.elevator) + 0.01 * (1.0 - np.exp(-20.2 * t))  # 0.2 rad/s peak rate: unlimited
+    np.testing.assert_allclose(np.asarray(small.state.elevator), expected, atol=1e-9)
+    big = f16.simulate(params, trimmed.state, trimmed.controls.replace(elevator=jnp.asarray(0.5)), duration=0.2, dt=0.001)
+    rate = np.diff(np.asarray(big.state.elevator)) / 0.001
+    np.testing.assert_allclose(rate[:100], math.radians(60.0), rtol=1e-9)  # rate-limited at 60 deg/s
+    long = f16.simulate(params, trimmed.state, trimmed.controls.replace(elevator=jnp.asarray(0.5)), duration=3.0, dt=0.01)
+    assert float(jnp.max(long.state.elevator)) <= math.radians(25.0) + 1e-12  # position limit
+
+
+def test_status_is_per_sample_and_never_raises(params, trimmed):
+    s = trimmed.state
+    good = s
+    nan = s.replace(q=jnp.asarray(jnp.nan))
+    dive = s.replace(theta=jnp.asarray(-0.6), h=jnp.asarray(150.0))  # reaches the ground
+    batch = jax.tree.map(lambda *a: jnp.stack(a), good, nan, dive)
+    traj = jax.vmap(lambda st: f16.simulate(params, st, trimmed.controls, duration=5.0))(batch)
+    assert list(np.asarray(traj.status)) == [Status.OK, Status.NONFINITE, Status.LEFT_ENVELOPE]
+    assert math.isnan(float(traj.status_time[0]))
+    assert float(traj.status_time[1]) == pytest.approx(0.01)
+    ground = np.argmax(np.asarray(traj.state.h[2]) < 0.0)
+    assert 0 < ground and float(traj.status_time[2]) == pytest.approx(float(traj.time[2, ground]))
+
+
+def _loss(params, trimmed, n_steps, checkpoint):
+    def loss(delta):
+        controls = trimmed.controls.replace(elevator=trimmed.controls.elevator + delta[0], throttle=trimmed.controls.throttle + delta[1])
+        traj = f16.simulate(params, trimmed.state, controls, n_steps=n_steps, checkpoint=checkpoint)
+        return jnp.mean((traj.state.h - 3000.0) ** 2) + jnp.mean(traj.state.q**2)
+
+    return loss
+
+
+def test_rollout_gradient_matches_finite_differences(params, trimmed):
+    loss = _loss(params, trimmed, 300, "auto")
+    # small enough that alpha stays inside one table cell (1.0-1.4 deg): the
+    # loss is then smooth and central differences converge to the gradient
+    delta = jnp.asarray([0.0005, 0.01])
+    grad = np.asarray(jax.grad(loss)(delta))
+    eps = 1e-6
+    fd = [(loss(delta.at[i].add(eps)) - loss(delta.at[i].add(-eps))) / (2 * eps) for i in range(2)]
+    np.testing.assert_allclose(grad, np.asarray(fd), rtol=1e-6)
+    np.testing.assert_allclose(grad, np.asarray(jax.grad(_loss(params, trimmed, 300, None))(delta)), rtol=1e-10)
+    fwd = np.asarray(jax.jacfwd(loss)(delta))
+    np.testing.assert_allclose(fwd, grad, rtol=1e-9)
+
+
+def test_vmap_of_grad_equals_grad_per_element(params, trimmed):
+    loss = _loss(params, trimmed, 100, "auto")
+    deltas = jnp.asarray([[0.001, 0.0], [-0.002, 0.02], [0.0, -0.01]])
+    batched = np.asarray(jax.vmap(jax.grad(loss))(deltas))
+    for i in range(3):
+        np.testing.assert_allclose(batched[i], np.asarray(jax.grad(loss)(deltas[i])), rtol=1e-10)
+
+
+def test_bad_rollout_input(params, trimmed):
+    s, c = trimmed.state, trimmed.controls
+    with pytest.raises(ValueError, match="duration"):
+        f16.simulate(params, s, c)
+    with pytest.raises(ValueError, match="whole number of steps"):
+        f16.simulate(params, s, c, duration=1.005, dt=0.01)
+    with pytest.raises(ValueError, match="different lengths"):
+        f16.simulate(params, s, c.replace(throttle=jnp.ones(10), elevator=jnp.zeros(12)))
+    with pytest.raises(ValueError, match="cover 10 steps"):
+        f16.simulate(params, s, c.replace(throttle=jnp.ones(10)), n_steps=20)
+    with pytest.raises(ValueError, match=r"shape \(n_steps,\)"):
+        f16.simulate(params, s, c.replace(throttle=jnp.ones((10, 2))))
+    with pytest.raises(TypeError, match="must return jaxflight.f16.Controls"):
+        f16.simulate(params, s, lambda t, st: (0.5, 0.0, 0.0, 0.0), duration=1.0)
+    with pytest.raises(TypeError, match="controls must be"):
+        f16.simulate(params, s, [0.5, 0.0, 0.0, 0.0], duration=1.0)
+    with pytest.raises(ValueError, match="dt must be"):
+        f16.simulate(params, s, c, duration=1.0, dt=-0.01)
+    with pytest.raises(ValueError, match="save_every"):
+        f16.simulate(params, s, c, n_steps=10, save_every=3)
+    with pytest.raises(ValueError, match="checkpoint"):
+        f16.simulate(params, s, c, n_steps=10, checkpoint=0)
+    with pytest.raises(ValueError, match="vmap"):
+        f16.simulate(params, jax.tree.map(lambda a: jnp.stack([a, a]), s), c, n_steps=10)
