@@ -6,10 +6,11 @@ aerodynamic tables (cx, cm, cl, cn, dlda, dldr, dnda, dndr, from
 ``jax.jit(jax.vmap(...))``, by four interchangeable kernels:
 
   gather_library   the library kernel: ``Axis.cell`` (clamped floor index and
-                   offset) and ``Table2D.at`` (one ``lax.dynamic_slice`` of the
-                   2x2 corners), the alpha cell computed once;
-  gather_corners   the same cells, the four corners read by four separate
-                   fancy-index gathers v[i, j], v[i, j+1], v[i+1, j], v[i+1, j+1];
+                   offset) and ``Table2D.at`` (four gathers of the corners
+                   v[i, j], v[i, j+1], v[i+1, j], v[i+1, j+1]), the alpha cell
+                   computed once;
+  gather_slice     the same cells, the 2x2 corners read by one
+                   ``lax.dynamic_slice`` (an alternative the library tried);
   hat_matmul       per axis, weights w of shape (n,) over all breakpoints,
                    ``w = where(idx == k, 1 - f, 0) + where(idx == k + 1, f, 0)``
                    (k, f from ``Axis.cell``, so extrapolation is kept), and the
@@ -57,6 +58,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
+from jax import lax  # noqa: E402
 import numpy as np  # noqa: E402
 
 from jaxflight import f16  # noqa: E402
@@ -102,14 +104,15 @@ def gather_library(a, b, tables):
     return sum(t.at(ca, cb) for t, cb in zip(tables, cells))
 
 
-def gather_corners(a, b, tables):
+def gather_slice(a, b, tables):
     ca = tables[0].row_axis.cell(a)
     cells = per_column_axis(tables, b, lambda axis, x: axis.cell(x))
     total = 0.0
     for t, cb in zip(tables, cells):
-        v, i, j, fa, fb = t.values, ca.index, cb.index, ca.offset, cb.offset
-        low = (1.0 - fb) * v[i, j] + fb * v[i, j + 1]
-        high = (1.0 - fb) * v[i + 1, j] + fb * v[i + 1, j + 1]
+        corners = lax.dynamic_slice(t.values, (ca.index, cb.index), (2, 2))
+        fa, fb = ca.offset, cb.offset
+        low = (1.0 - fb) * corners[0, 0] + fb * corners[0, 1]
+        high = (1.0 - fb) * corners[1, 0] + fb * corners[1, 1]
         total = total + (1.0 - fa) * low + fa * high
     return total
 
@@ -128,7 +131,7 @@ def hat_elementwise(a, b, tables):
 
 VARIANTS = {
     "gather_library": gather_library,
-    "gather_corners": gather_corners,
+    "gather_slice": gather_slice,
     "hat_matmul": hat_matmul,
     "hat_elementwise": hat_elementwise,
 }

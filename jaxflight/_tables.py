@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 import numpy as np
-from jax import lax
 
 from jaxflight._pytree import pytree_dataclass, static
 
@@ -93,12 +92,14 @@ class Axis:
         steps = np.diff(bp)
         if np.allclose(steps, steps[0], rtol=1e-12, atol=0.0):
             s = (x - float(bp[0])) / float(steps[0])  # Python floats: keep the dtype of x
-            k = jnp.clip(jnp.floor(s), 0, n - 2).astype(jnp.int32)
-            # floor of a rounded quotient can land one cell off right at a
-            # breakpoint; compare with the stored breakpoints to settle it
-            points = jnp.asarray(bp, x.dtype)
-            k = k + ((k < n - 2) & (x >= points[k + 1])).astype(jnp.int32) - ((k > 0) & (x < points[k])).astype(jnp.int32)
-            return Cell(index=k, offset=(x - points[k]) / float(steps[0]))
+            # At a breakpoint the rounded quotient can fall a few ulps below
+            # the integer, which would put x in the cell to its left. Choosing
+            # the cell from s nudged up by 8 ulps makes every breakpoint start
+            # its cell (points within those ulps left of one count as on it);
+            # the offset uses the exact s, so values are unchanged.
+            nudge = 8.0 * float(jnp.finfo(x.dtype).eps)
+            k = jnp.clip(jnp.floor(s + jnp.abs(s) * nudge), 0, n - 2)
+            return Cell(index=k.astype(jnp.int32), offset=s - k)
         k = jnp.sum(x >= jnp.asarray(bp[1:-1], x.dtype)).astype(jnp.int32)  # interior breakpoints <= x
         left = jnp.asarray(bp[:-1], x.dtype)[k]
         width = jnp.asarray(steps, x.dtype)[k]
@@ -137,9 +138,8 @@ class Table1D:
     def at(self, c: Cell) -> jnp.ndarray:
         """Value at a precomputed :class:`Cell` of this table's axis."""
         v = self.values
-        pair = lax.dynamic_slice_in_dim(v, c.index, 2, axis=0)  # one gather: both ends of the cell
         f = c.offset.reshape(c.offset.shape + (1,) * (v.ndim - 1))
-        return (1.0 - f) * pair[0] + f * pair[1]
+        return (1.0 - f) * v[c.index] + f * v[c.index + 1]
 
 
 @pytree_dataclass
@@ -175,13 +175,11 @@ class Table2D:
     def at(self, ca: Cell, cb: Cell) -> jnp.ndarray:
         """Value at precomputed cells ``ca`` (rows) and ``cb`` (columns)."""
         v = self.values
-        zeros = (jnp.int32(0),) * (v.ndim - 2)
-        # one gather reads the cell's four corners (and every stacked table)
-        corners = lax.dynamic_slice(v, (ca.index, cb.index) + zeros, (2, 2) + v.shape[2:])
+        i, j = ca.index, cb.index
         trailing = (1,) * (v.ndim - 2)
         fa, fb = ca.offset.reshape(ca.offset.shape + trailing), cb.offset.reshape(cb.offset.shape + trailing)
-        low = (1.0 - fb) * corners[0, 0] + fb * corners[0, 1]
-        high = (1.0 - fb) * corners[1, 0] + fb * corners[1, 1]
+        low = (1.0 - fb) * v[i, j] + fb * v[i, j + 1]
+        high = (1.0 - fb) * v[i + 1, j] + fb * v[i + 1, j + 1]
         return (1.0 - fa) * low + fa * high
 
 
