@@ -87,7 +87,11 @@ def _segment_length(n_blocks: int, checkpoint: int | str | None) -> int:
     if checkpoint is None:
         return n_blocks
     if checkpoint == "auto":
-        return max(1, math.isqrt(max(n_blocks, 1)))
+        # about sqrt(n) steps per segment; a divisor of n if one is near, so
+        # that no separate tail segment has to be compiled
+        root = max(1, math.isqrt(n_blocks))
+        near = [d for d in range(max(1, root // 2), 2 * root + 1) if n_blocks % d == 0]
+        return min(near, key=lambda d: abs(d - root)) if near else root
     if isinstance(checkpoint, bool) or not isinstance(checkpoint, int) or checkpoint < 1:
         raise ValueError(f"checkpoint must be None, 'auto' or a positive int (steps per segment), got {checkpoint!r}")
     return min(checkpoint, n_blocks)

@@ -126,7 +126,7 @@ def _newton(f, z0, tol, max_iter):
 
 
 def _default_tol(dtype) -> float:
-    return 1e-10 if jnp.dtype(dtype) == jnp.float64 else 2e-3
+    return 1e-10 if jnp.dtype(dtype) == jnp.float64 else 1e-4
 
 
 def trim(

@@ -1,0 +1,38 @@
+"""The jaxflight command line."""
+
+from __future__ import annotations
+
+import pytest
+
+from jaxflight import cli
+
+
+def test_fly_default_prints_a_trimmed_flight(capsys):
+    assert cli.main(["fly", "--duration", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "Trimmed F-16 at 200 m/s, 3000 m" in out
+    assert "status: ok" in out
+
+
+def test_no_arguments_runs_fly(capsys, monkeypatch):
+    monkeypatch.setattr("sys.argv", ["jaxflight", "--duration", "1", "--float32"])
+    assert cli.main() == 0
+    assert "Flew 1 s" in capsys.readouterr().out
+
+
+def test_out_of_envelope_is_a_clear_error(capsys):
+    assert cli.main(["fly", "--altitude", "20000", "--duration", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "altitude must be within [0, 15240] m" in err
+
+
+def test_bad_numbers_are_rejected_by_the_parser(capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["fly", "--duration", "-3"])
+    assert exc.value.code == 2
+    assert "must be a positive number" in capsys.readouterr().err
+
+
+def test_unflyable_trim_exits_nonzero(capsys):
+    assert cli.main(["fly", "--airspeed", "120", "--altitude", "15000", "--duration", "1"]) == 1
+    assert "trim failed" in capsys.readouterr().err
