@@ -20,12 +20,15 @@ Gradients:
     ``fix(1.1*sign(d))`` neighbour rule, whose index jumps there;
   * outside the grid: the slope of the end segment.
 
-Why a gather: ``benchmarks/lookup.py`` measures this against weights built
-elementwise over all breakpoints (one-hot "hat" weights contracted with the
-table, no gather). On the 2-core development CPU, under ``vmap`` at batch
-16,384 in float32, the gather kernel evaluated the F-16's eight 2-D tables
-about 5 times faster than the weight contraction, and its input gradient about
-9 times faster (the opposite of what an earlier prototype suggested).
+Why a gather: ``benchmarks/lookup.py`` measures this kernel against weights
+built elementwise over all breakpoints (one-hot "hat" weights, no gather)
+contracted with the table by matrix products or elementwise, and against one
+``dynamic_slice`` of the corners. On the 2-core development CPU, under
+``vmap`` at batch 16,384 in float32, for the F-16's eight 2-D tables the
+gather kernel was 6-11 times faster forward than the matrix-product hat form
+(30-60 times the elementwise one), 5-6 times faster for the input gradient
+and 1.2-1.9 times for the table gradient. (An earlier throwaway prototype had
+suggested the opposite; on this machine and JAX 0.10 it does not hold.)
 """
 
 from __future__ import annotations
@@ -186,8 +189,9 @@ class Table2D:
 def stack(*tables: Table2D) -> Table2D:
     """One table holding several tables over the same axes (trailing axis).
 
-    A lookup of the stacked table reads all of them at the cost of one; the
-    stacking itself is done once per call, outside any ``vmap`` batch.
+    A lookup of the stacked table reads all of them with four gathers instead
+    of four per table (in the F-16 rollout about 5-10 % faster than separate
+    lookups); the stacking is done once per call, outside any ``vmap`` batch.
     """
     first = tables[0]
     for t in tables[1:]:
