@@ -14,9 +14,7 @@ from __future__ import annotations
 
 from typing import Any
 
-import jax
 import jax.numpy as jnp
-from jax import lax
 
 from jaxflight import atmosphere as _atmosphere
 from jaxflight import _tables
