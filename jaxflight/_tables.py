@@ -26,7 +26,7 @@ contracted with the table by matrix products or elementwise, and against one
 ``dynamic_slice`` of the corners. On the 2-core development CPU, under
 ``vmap`` at batch 16,384 in float32, for the F-16's eight 2-D tables the
 gather kernel was 6-11 times faster forward than the matrix-product hat form
-(30-60 times the elementwise one), 5-6 times faster for the input gradient
+(25-60 times the elementwise one), 5-7 times faster for the input gradient
 and 1.2-1.9 times for the table gradient. (An earlier throwaway prototype had
 suggested the opposite; on this machine and JAX 0.10 it does not hold.)
 """
