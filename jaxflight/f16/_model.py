@@ -248,7 +248,7 @@ def _loads(params: F16Params, state: State, surfaces, air: AirData):
     return force, moment, thrust
 
 
-def _check(params: F16Params, state: State, controls: Controls, wind: Wind) -> None:
+def _check(params: F16Params, state: State, controls: Controls) -> None:
     if not isinstance(params, F16Params):
         raise TypeError(f"params must be jaxflight.f16.F16Params (from f16.default_params()), got {type(params).__name__}")
     for arg, obj, cls in (("state", state, State), ("controls", controls, Controls)):
@@ -329,14 +329,14 @@ def derivatives(params: F16Params, state: State, controls: Controls, wind: Wind 
         t: time (s), for time-varying winds.
     """
     wind = check_wind(wind)
-    _check(params, state, controls, wind)
+    _check(params, state, controls)
     return _derivatives(params, state, controls, wind, jnp.asarray(t, dtype=state.u.dtype))[0]
 
 
 def outputs(params: F16Params, state: State, controls: Controls, wind: Wind | None = None, t=0.0) -> Outputs:
     """Air data, forces and load factors for one state (see :class:`Outputs`)."""
     wind = check_wind(wind)
-    _check(params, state, controls, wind)
+    _check(params, state, controls)
     dstate, (rot, air, surfaces, force, moment, thrust) = _derivatives(
         params, state, controls, wind, jnp.asarray(t, dtype=state.u.dtype)
     )

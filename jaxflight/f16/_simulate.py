@@ -74,14 +74,14 @@ def simulate(
     wind = check_wind(wind)
     dtype = initial.u.dtype if isinstance(initial, State) else jnp.result_type(float)
     probe = Controls(*(jnp.zeros((), dtype),) * 4)
-    _check(params, initial, probe, wind)
+    _check(params, initial, probe)
     if callable(controls) and not isinstance(controls, Controls):
         n = steps_for(duration, n_steps, dt)
         schedule = controls
         out = jax.eval_shape(controls, jnp.zeros((), dtype), initial)
         if not isinstance(out, Controls):
             raise TypeError(f"the control function must return jaxflight.f16.Controls, got {type(out).__name__}")
-        _check(params, initial, out, wind)
+        _check(params, initial, out)
     elif isinstance(controls, Controls):
         n = None if (duration is None and n_steps is None) else steps_for(duration, n_steps, dt)
         schedule, n = _schedule(controls, n, dtype)

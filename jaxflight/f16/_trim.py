@@ -24,7 +24,7 @@ from jaxflight import atmosphere as _atmosphere
 from jaxflight import engine as _engine
 from jaxflight._pytree import pytree_dataclass
 from jaxflight._validate import check_range, concrete
-from jaxflight.f16._model import MIN_AIRSPEED, Controls, F16Params, State, _check, _derivatives, _Rotation
+from jaxflight.f16._model import MIN_AIRSPEED, Controls, F16Params, State, _derivatives, _Rotation
 from jaxflight.status import Status
 from jaxflight.wind import Wind, check_wind
 
@@ -186,8 +186,6 @@ def trim(
     tol = _default_tol(dtype) if tol is None else float(tol)
     if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
         raise ValueError(f"max_iter must be a positive int, got {max_iter!r}")
-    probe_state, probe_controls = _unpack(_initial_guess(params, (airspeed, altitude, gamma, turn_rate)), airspeed, altitude, turn_rate)
-    _check(params, probe_state, probe_controls, wind)
     return _solve(params, airspeed, altitude, gamma, turn_rate, wind, tol, max_iter)
 
 
