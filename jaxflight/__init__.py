@@ -2,6 +2,8 @@
 
 Models:
     f16: the Stevens & Lewis rigid-body F-16 (6-DOF, NASA TP-1538 data).
+    point_mass: the paper's four-control point-mass model with wind.
+    FlightPath: the quantities both share (compare them by subtraction).
 
 Shared pieces:
     Wind: inertial wind fields (constant or any pure function of time and
@@ -11,11 +13,15 @@ Shared pieces:
         F100 engine, the RK4 rollout machinery.
 """
 
-from jaxflight import atmosphere, engine, f16, integrate, units
+from jaxflight import atmosphere, engine, f16, integrate, point_mass, units
+from jaxflight.flight_path import FlightPath
 from jaxflight.integrate import Trajectory
 from jaxflight.status import Status
 from jaxflight.wind import Wind
 
 __version__ = "0.1.0"
 
-__all__ = ["Status", "Trajectory", "Wind", "atmosphere", "engine", "f16", "integrate", "units", "__version__"]
+__all__ = [
+    "FlightPath", "Status", "Trajectory", "Wind", "__version__", "atmosphere", "engine", "f16", "integrate", "point_mass",
+    "units",
+]  # fmt: skip

@@ -6,6 +6,7 @@ import math
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 
@@ -50,3 +51,26 @@ def steps_for(duration: float | None, n_steps: int | None, dt: float) -> int:
     if not (math.isfinite(duration) and duration > 0) or steps < 1 or abs(steps * dt - duration) > 1e-9 * max(1.0, duration):
         raise ValueError(f"duration={duration!r} s must be a positive whole number of steps of dt={dt!r} s")
     return steps
+
+
+def per_step(controls: Any, n_steps: int | None, dtype, what: str) -> tuple[Any, int]:
+    """Inputs (a dataclass of scalars or per-step arrays) as per-step arrays
+    (leading axis n_steps) and the step count; ``what`` names them in errors."""
+    shapes = {name: jnp.shape(leaf) for name, leaf in controls.__dict__.items()}
+    lengths = {s[0] for s in shapes.values() if s != ()}
+    for name, shape in shapes.items():
+        if len(shape) > 1:
+            raise ValueError(
+                f"{what}.{name} must be a scalar (held constant) or an array over the steps, shape (n_steps,); "
+                f"got shape {shape}. Batch aircraft with jax.vmap"
+            )
+    if len(lengths) > 1:
+        raise ValueError(f"{what} arrays have different lengths: { {k: v for k, v in shapes.items()} }")
+    if lengths:
+        (length,) = lengths
+        if n_steps is not None and n_steps != length:
+            raise ValueError(f"{what} cover {length} steps but the rollout has {n_steps} steps")
+        n_steps = length
+    if n_steps is None:
+        raise ValueError(f"constant {what} need a rollout length: give duration (s) or n_steps")
+    return jax.tree.map(lambda a: jnp.broadcast_to(jnp.asarray(a, dtype), (n_steps,)), controls), n_steps

@@ -77,22 +77,63 @@ def power_rate(power: jnp.ndarray, command: jnp.ndarray) -> jnp.ndarray:
     return rate * (target - power)
 
 
+def thrust_levels(engine: EngineParams, altitude: jnp.ndarray, mach: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
+    """Idle, military and maximum thrust (N) at ``altitude`` (m) and ``mach``.
+
+    One lookup of the three stacked tables; below sea level the sea-level row
+    is used (the book substitutes 0.01 ft for negative altitudes; here 0).
+    """
+    altitude = jnp.maximum(altitude, 0.0)  # book: "if alt < 0: alt = 0.01" (ft)
+    tables = stack(engine.idle, engine.military, engine.maximum)
+    t_idle, t_mil, t_max = tables.at(tables.row_axis.cell(altitude), tables.col_axis.cell(mach))
+    return t_idle, t_mil, t_max
+
+
+def thrust_at(levels: tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray], power: jnp.ndarray) -> jnp.ndarray:
+    """Thrust (N) at power state ``power`` (%) from :func:`thrust_levels`.
+
+    Below 50 % power thrust blends idle to military, above it military to
+    maximum, linearly in power.
+    """
+    t_idle, t_mil, t_max = levels
+    dry = t_idle + (t_mil - t_idle) * power * 0.02
+    wet = t_mil + (t_max - t_mil) * (power - AFTERBURNER_POWER) * 0.02
+    return jnp.where(power < AFTERBURNER_POWER, dry, wet)
+
+
+def power_at(levels: tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray], thrust_command: jnp.ndarray, *, limit: bool = True) -> jnp.ndarray:
+    """The power state (%, 0-100) giving ``thrust_command`` (N): the inverse of
+    :func:`thrust_at` in power. Commands below idle or above maximum thrust
+    give 0 % or 100 % (the engine cannot do more; the gradient is zero there);
+    with ``limit=False`` the end segments are extrapolated instead (trim uses
+    this to find and report a thrust the engine cannot give)."""
+    t_idle, t_mil, t_max = levels
+    dry = 50.0 * (thrust_command - t_idle) / (t_mil - t_idle)
+    wet = AFTERBURNER_POWER + 50.0 * (thrust_command - t_mil) / (t_max - t_mil)
+    power = jnp.where(thrust_command < t_mil, dry, wet)
+    return jnp.clip(power, 0.0, 100.0) if limit else power
+
+
 def thrust(engine: EngineParams, power: jnp.ndarray, altitude: jnp.ndarray, mach: jnp.ndarray) -> jnp.ndarray:
     """Engine thrust (N, along body x through the cg): book's THRUST.
 
     Args:
         engine: the thrust tables.
         power: power state (%).
-        altitude: geometric altitude (m); below sea level the sea-level row is
-            used (the book substitutes 0.01 ft for negative altitudes; here 0).
+        altitude: geometric altitude (m).
         mach: Mach number.
-
-    Below 50 % power thrust blends idle to military, above it military to
-    maximum, linearly in power.
     """
-    altitude = jnp.maximum(altitude, 0.0)  # book: "if alt < 0: alt = 0.01" (ft)
-    tables = stack(engine.idle, engine.military, engine.maximum)
-    t_idle, t_mil, t_max = tables.at(tables.row_axis.cell(altitude), tables.col_axis.cell(mach))
-    dry = t_idle + (t_mil - t_idle) * power * 0.02
-    wet = t_mil + (t_max - t_mil) * (power - AFTERBURNER_POWER) * 0.02
-    return jnp.where(power < AFTERBURNER_POWER, dry, wet)
+    return thrust_at(thrust_levels(engine, altitude, mach), power)
+
+
+def power_for_thrust(engine: EngineParams, thrust_command: jnp.ndarray, altitude: jnp.ndarray, mach: jnp.ndarray) -> jnp.ndarray:
+    """The power state (percent, 0-100) at which the engine gives
+    ``thrust_command`` (N) at ``altitude`` (m) and ``mach`` (see :func:`power_at`)."""
+    return power_at(thrust_levels(engine, altitude, mach), thrust_command)
+
+
+def throttle_for_thrust(engine: EngineParams, thrust_command: jnp.ndarray, altitude: jnp.ndarray, mach: jnp.ndarray) -> jnp.ndarray:
+    """The throttle setting (0-1) whose steady thrust at ``altitude`` (m) and
+    ``mach`` is ``thrust_command`` (N): :func:`power_for_thrust` through the
+    inverse gearing. The engine's power lag then acts as for any throttle."""
+    return jnp.clip(throttle_for_power(power_for_thrust(engine, thrust_command, altitude, mach)), 0.0, 1.0)

@@ -12,7 +12,7 @@ from jaxflight.f16._model import (
     envelope_status,
     outputs,
 )
-from jaxflight.f16._simulate import simulate
+from jaxflight.f16._simulate import flight_path, simulate
 from jaxflight.f16._trim import TrimResult, trim
 from jaxflight.f16._params import (
     DAMPING_NAMES,
@@ -27,6 +27,6 @@ from jaxflight.f16._params import (
 __all__ = [
     "AeroTables", "Actuators", "AirData", "CONTROL_NAMES", "Controls", "DAMPING_NAMES", "F16Params",
     "InertiaTerms", "MIN_AIRSPEED", "Outputs", "STATE_NAMES", "State", "air_data", "book_inertia_terms",
-    "TrimResult", "default_params", "derivatives", "envelope_status", "outputs", "simulate",
+    "TrimResult", "default_params", "derivatives", "envelope_status", "flight_path", "outputs", "simulate",
     "stevens_lewis_xdot", "trim",
 ]  # fmt: skip

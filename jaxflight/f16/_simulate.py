@@ -8,34 +8,14 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 
+from jaxflight import engine as _engine
 from jaxflight import integrate
-from jaxflight._validate import steps_for
-from jaxflight.f16._model import Controls, F16Params, State, _check, _derivatives, envelope_status
+from jaxflight._validate import per_step, steps_for
+from jaxflight.f16._model import Controls, F16Params, State, _air_data, _check, _derivatives, _Rotation, envelope_status
+from jaxflight.flight_path import FlightPath, path_angles
 from jaxflight.wind import Wind, check_wind
 
 ControlSchedule = Controls | Callable[[jnp.ndarray, State], Controls]
-
-
-def _schedule(controls, n_steps: int | None, dtype):
-    """Controls as per-step arrays (leading axis n_steps) and the step count."""
-    shapes = {name: jnp.shape(leaf) for name, leaf in controls.__dict__.items()}
-    lengths = {s[0] for s in shapes.values() if s != ()}
-    for name, shape in shapes.items():
-        if len(shape) > 1:
-            raise ValueError(
-                f"controls.{name} must be a scalar (held constant) or an array over the steps, shape (n_steps,); "
-                f"got shape {shape}. Batch aircraft with jax.vmap"
-            )
-    if len(lengths) > 1:
-        raise ValueError(f"controls arrays have different lengths: { {k: v for k, v in shapes.items()} }")
-    if lengths:
-        (length,) = lengths
-        if n_steps is not None and n_steps != length:
-            raise ValueError(f"controls cover {length} steps but the rollout has {n_steps} steps")
-        n_steps = length
-    if n_steps is None:
-        raise ValueError("constant controls need a rollout length: give duration (s) or n_steps")
-    return jax.tree.map(lambda a: jnp.broadcast_to(jnp.asarray(a, dtype), (n_steps,)), controls), n_steps
 
 
 def simulate(
@@ -84,7 +64,7 @@ def simulate(
         _check(params, initial, out)
     elif isinstance(controls, Controls):
         n = None if (duration is None and n_steps is None) else steps_for(duration, n_steps, dt)
-        schedule, n = _schedule(controls, n, dtype)
+        schedule, n = per_step(controls, n, dtype, "controls")
     else:
         raise TypeError(f"controls must be jaxflight.f16.Controls or a function (t, state) -> Controls, got {type(controls).__name__}")
 
@@ -107,3 +87,39 @@ def _rollout(params, initial, schedule, wind, control_fn, n_steps, dt, save_ever
         field, initial, schedule if control_fn is None else control_fn, dt=dt, n_steps=n_steps,
         check=check if check_envelope else None, save_every=save_every, checkpoint=checkpoint,
     )  # fmt: skip
+
+
+def flight_path(params: F16Params, trajectory: integrate.Trajectory, wind: Wind | None = None) -> integrate.Trajectory:
+    """A rigid-body trajectory as :class:`~jaxflight.FlightPath`: the point-mass
+    model's quantities (inertial V, gamma, psi; alpha, beta of the inertial
+    velocity; the bank angle phi of the wind axes, not the Euler roll angle;
+    thrust; airspeed, alpha_eff, beta_eff), with the names and units
+    :func:`jaxflight.point_mass.fly` gives.
+
+    ``wind`` must be the one the trajectory was flown in. Works on one
+    trajectory; ``vmap`` it over a batch.
+    """
+    wind = check_wind(wind)
+    states = trajectory.state
+    if not isinstance(states, State):
+        raise TypeError(f"trajectory.state must hold f16.State, got {type(states).__name__}")
+    if jnp.ndim(states.u) != 1:
+        raise ValueError(f"flight_path takes one trajectory (states over time), got u of shape {jnp.shape(states.u)}; use jax.vmap")
+    return trajectory.replace(state=_flight_path(params, states, trajectory.time, wind))
+
+
+@jax.jit
+def _flight_path(params, states, time, wind):
+    def one(state, t):
+        rot = _Rotation(state.phi, state.theta, state.psi)
+        ned_to_body = jnp.stack([jnp.stack(rot.to_body(*e)) for e in jnp.eye(3, dtype=state.u.dtype)], axis=1)
+        velocity = jnp.stack(rot.to_ned(state.u, state.v, state.w))
+        speed, gamma, psi, alpha, beta, phi = path_angles(ned_to_body, velocity)
+        air = _air_data(params, state, rot, wind, t)
+        return FlightPath(
+            V=speed, gamma=gamma, psi=psi, x=state.x, y=state.y, h=state.h, alpha=alpha, beta=beta, phi=phi,
+            thrust=_engine.thrust(params.engine, state.power, state.h, air.mach),
+            airspeed=air.airspeed, alpha_eff=air.alpha, beta_eff=air.beta,
+        )  # fmt: skip
+
+    return jax.vmap(one)(states, time)

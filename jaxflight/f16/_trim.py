@@ -18,11 +18,11 @@ import math
 
 import jax
 import jax.numpy as jnp
-from jax import lax
 
 from jaxflight import atmosphere as _atmosphere
 from jaxflight import engine as _engine
 from jaxflight._pytree import pytree_dataclass
+from jaxflight._solve import default_tol, solve_trim
 from jaxflight._validate import check_range, concrete
 from jaxflight.f16._model import MIN_AIRSPEED, Controls, F16Params, State, _derivatives, _Rotation
 from jaxflight.status import Status
@@ -90,45 +90,6 @@ def _initial_guess(params, condition):
     return jnp.stack([alpha, alpha + gamma, phi, -0.02 * one, 0.0 * one, 0.0 * one, 0.3 * one]).astype(airspeed.dtype)
 
 
-def _newton(f, z0, tol, max_iter):
-    """Damped Newton iteration on ``f(z) = 0``; returns (z, [iterations, converged])."""
-
-    def norm(r):
-        return jnp.max(jnp.abs(r))
-
-    def body(carry):
-        z, r, it = carry
-        jac = jax.jacfwd(f)(z)
-        step = jnp.linalg.solve(jac, -r)
-        step = jnp.where(jnp.isfinite(step), step, 0.0)
-        # backtracking: halve the step until the residual decreases
-        def try_step(i, best):
-            zb, rb = best
-            zt = z + step * jnp.asarray(0.5, z.dtype) ** i
-            rt = f(zt)
-            better = jnp.isfinite(norm(rt)) & (norm(rt) < norm(rb))
-            return jnp.where(better, zt, zb), jnp.where(better, rt, rb)
-
-        z_new, r_new = lax.fori_loop(0, 12, lambda i, b: lax.cond(norm(b[1]) < norm(r), lambda: b, lambda: try_step(i, b)), (z, r))
-        stalled = jnp.all(z_new == z)
-        z_new = jnp.where(stalled, z + step, z_new)  # accept a full step rather than stop
-        r_new = jnp.where(stalled, f(z_new), r_new)
-        return z_new, r_new, it + 1
-
-    def cond(carry):
-        _, r, it = carry
-        return (it < max_iter) & ~(norm(r) <= tol)
-
-    r0 = f(z0)
-    z, r, it = lax.while_loop(cond, body, (z0, r0, jnp.int32(0)))
-    # diagnostics as floats: custom_root differentiates its auxiliary output
-    return z, jnp.stack([it.astype(z.dtype), (norm(r) <= tol).astype(z.dtype)])
-
-
-def _default_tol(dtype) -> float:
-    return 1e-10 if jnp.dtype(dtype) == jnp.float64 else 1e-4
-
-
 def trim(
     params: F16Params,
     airspeed,
@@ -183,7 +144,7 @@ def trim(
             f"airspeed {float(airspeed):g} m/s is Mach {float(mach):.3f} at {float(altitude):g} m; the thrust tables "
             f"end at Mach 1 and trim extrapolates them only up to Mach {MAX_TRIM_MACH}"
         )
-    tol = _default_tol(dtype) if tol is None else float(tol)
+    tol = default_tol(dtype) if tol is None else float(tol)
     if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
         raise ValueError(f"max_iter must be a positive int, got {max_iter!r}")
     return _solve(params, airspeed, altitude, gamma, turn_rate, wind, tol, max_iter)
@@ -197,16 +158,7 @@ def _solve(params, airspeed, altitude, gamma, turn_rate, wind, tol, max_iter) ->
     def f(z):
         return _residual(params, z, condition)
 
-    def solve(g, z0):
-        return _newton(g, z0, tol, max_iter)
-
-    def tangent_solve(g, y):
-        return jnp.linalg.solve(jax.jacfwd(g)(y), y)
-
-    z0 = lax.stop_gradient(_initial_guess(params, condition))
-    z, diagnostics = lax.custom_root(f, z0, solve, tangent_solve, has_aux=True)
-    diagnostics = lax.stop_gradient(diagnostics)
-    iterations, converged = diagnostics[0].astype(jnp.int32), diagnostics[1] > 0.5
+    z, iterations, converged = solve_trim(f, _initial_guess(params, condition), tol, max_iter)
     state, controls = _unpack(z, airspeed, altitude, turn_rate)
     residual = f(z)
 

@@ -1,0 +1,333 @@
+"""The four-control point-mass model: state, command, derivatives, outputs.
+
+Equations (the paper's Eqs. 13-35, with the corrections of
+``shared/paper/EQUATION_NOTES.md``). The state holds the *inertial* velocity
+as speed V, flight-path angle gamma and course psi, and the body's attitude
+relative to it (alpha, beta and the bank angle phi of the wind axes Phi_w).
+With T the thrust along body x and (D', C', L') the aerodynamic force along
+-x, -y, -z of Phi_w:
+
+    V'     = (T cos a cos b - D') / m - g sin gamma                         (13)
+    gamma' = (T (cos phi sin a + sin phi cos a sin b) + L' cos phi
+              + C' sin phi) / (m V) - g cos gamma / V                       (14)
+    psi'   = (T (sin phi sin a - cos phi cos a sin b) + L' sin phi
+              - C' cos phi) / (m V cos gamma)                               (15)
+    x' = V cos gamma cos psi,  y' = V cos gamma sin psi,  h' = V sin gamma  (16-18)
+    alpha' = (alpha_c - alpha) / tau_alpha, likewise beta and phi            (33-35)
+
+The wind (given in NED) is rotated into body axes and subtracted from the body
+components of the inertial velocity (Eqs. 29-31); alpha_eff, beta_eff, the
+airspeed V_a and Q = rho V_a^2 / 2 follow (Eqs. 26-28, 32), and the lift, drag
+and side force L, D, C = Q S C_{L,D,C}(alpha_eff, beta_eff) act along -z, -x,
+-y of the air-relative wind axes; (D', C', L') = E1(alpha, beta)
+E1(alpha_eff, beta_eff)^T (D, C, L) (Eqs. 22-25). A wind that varies in time
+or space needs nothing more: the state is inertial.
+
+The thrust command is turned into the throttle setting whose steady thrust
+at the current altitude and Mach it is; the F100 engine's power lag then acts,
+exactly as in the rigid-body model.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+
+from jaxflight import atmosphere as _atmosphere
+from jaxflight import engine as _engine
+from jaxflight._numerics import materialize, safe_arcsin, safe_arctan2, safe_divide, safe_norm
+from jaxflight._pytree import pytree_dataclass
+from jaxflight._validate import concrete
+from jaxflight.point_mass._params import Params
+from jaxflight.status import Status
+from jaxflight.wind import Wind, check_wind
+
+MIN_AIRSPEED = 30.0
+"""Airspeed (m/s) below which a rollout reports leaving the envelope (the same
+bound as the rigid body's); public calls with a concrete state raise below it."""
+TABLE_EDGE_TOLERANCE = 1e-5
+"""Angle (rad) by which alpha_eff and beta_eff may pass the tables' last
+breakpoints before a rollout reports leaving the envelope: commands given to
+a few digits at the edge (the paper's 0.1309 rad sideslip step against the
+7.5 deg breakpoint) are not flagged."""
+MAX_GAMMA = 1.4
+"""|flight-path angle| (rad, about 80 deg) beyond which a rollout reports
+leaving the envelope: psi' divides by cos(gamma)."""
+
+
+@pytree_dataclass
+class State:
+    """State of one point-mass aircraft (all scalars; batch with ``vmap``).
+
+    Attributes:
+        V: inertial speed (m/s).
+        gamma: inertial flight-path angle (rad), positive climbing.
+        psi: inertial course (azimuth) angle (rad), from north towards east.
+        x, y: north and east position (m).
+        h: altitude (m).
+        alpha, beta: angle of attack and sideslip of the inertial velocity
+            in body axes (rad).
+        phi: bank angle of the wind axes about the inertial velocity (rad),
+            positive right wing down.
+        power: engine power state (percent, 0-100; afterburner from 50).
+    """
+
+    V: jnp.ndarray
+    gamma: jnp.ndarray
+    psi: jnp.ndarray
+    x: jnp.ndarray
+    y: jnp.ndarray
+    h: jnp.ndarray
+    alpha: jnp.ndarray
+    beta: jnp.ndarray
+    phi: jnp.ndarray
+    power: jnp.ndarray
+
+
+@pytree_dataclass
+class Command:
+    """The four controls.
+
+    Attributes:
+        alpha, beta, phi: commanded angle of attack, sideslip and bank (rad).
+        thrust: commanded thrust (N); the engine gives at most its maximum
+            (afterburner) thrust and at least idle thrust at the current
+            altitude and Mach.
+    """
+
+    alpha: jnp.ndarray
+    beta: jnp.ndarray
+    phi: jnp.ndarray
+    thrust: jnp.ndarray
+
+
+@pytree_dataclass
+class Outputs:
+    """What a user plots or constrains, for one state and command.
+
+    Attributes:
+        thrust: engine thrust (N).
+        alpha_eff, beta_eff: angle of attack and sideslip of the velocity
+            relative to the air (rad).
+        airspeed: V_a, speed relative to the air (m/s).
+        mach: Mach number of the airspeed.
+        dynamic_pressure: Q = rho V_a^2 / 2 (Pa).
+        L, D, C: lift, drag, side force (N) along -z, -x, -y of the
+            air-relative wind axes.
+        L_prime, D_prime, C_prime: the aerodynamic force (N) along -z, -x,
+            -y of the wind axes Phi_w of the inertial velocity (L', D', C').
+        load_factor: (L' + T sin alpha) / (m g): aerodynamic and thrust force
+            along -z of Phi_w, in g (1 / cos phi in a level turn without side
+            force).
+        lateral_load_factor: -(C' + T cos alpha sin beta) / (m g): the same
+            along +y of Phi_w, in g.
+        ground_velocity: (3,) inertial velocity north, east, down (m/s).
+        wind_body: (3,) the wind in body axes (m/s).
+    """
+
+    thrust: jnp.ndarray
+    alpha_eff: jnp.ndarray
+    beta_eff: jnp.ndarray
+    airspeed: jnp.ndarray
+    mach: jnp.ndarray
+    dynamic_pressure: jnp.ndarray
+    L: jnp.ndarray
+    D: jnp.ndarray
+    C: jnp.ndarray
+    L_prime: jnp.ndarray
+    D_prime: jnp.ndarray
+    C_prime: jnp.ndarray
+    load_factor: jnp.ndarray
+    lateral_load_factor: jnp.ndarray
+    ground_velocity: jnp.ndarray
+    wind_body: jnp.ndarray
+
+
+class _Trig:
+    """Sines and cosines of the state's five angles, computed once."""
+
+    def __init__(self, state: State):
+        # a fusion barrier: without it XLA recomputes each in every consumer
+        (self.sg, self.cg, self.sp, self.cp, self.sa, self.ca, self.sb, self.cb, self.sf, self.cf) = materialize(
+            jnp.sin(state.gamma), jnp.cos(state.gamma), jnp.sin(state.psi), jnp.cos(state.psi),
+            jnp.sin(state.alpha), jnp.cos(state.alpha), jnp.sin(state.beta), jnp.cos(state.beta),
+            jnp.sin(state.phi), jnp.cos(state.phi),
+        )  # fmt: skip
+
+    def ned_to_body(self, n, e, d):
+        """A NED vector in body axes: E1^T Rx(phi) Ry(gamma) Rz(psi)."""
+        a1, a2 = self.cp * n + self.sp * e, -self.sp * n + self.cp * e  # Rz(psi)
+        b1, b3 = self.cg * a1 - self.sg * d, self.sg * a1 + self.cg * d  # Ry(gamma)
+        c2, c3 = self.cf * a2 + self.sf * b3, -self.sf * a2 + self.cf * b3  # Rx(phi)
+        return self.wind_to_body(b1, c2, c3)
+
+    def wind_to_body(self, w1, w2, w3):
+        """E1(alpha, beta)^T: wind-axes components to body axes."""
+        ca, sa, cb, sb = self.ca, self.sa, self.cb, self.sb
+        return ca * cb * w1 - ca * sb * w2 - sa * w3, sb * w1 + cb * w2, sa * cb * w1 - sa * sb * w2 + ca * w3
+
+    def body_to_wind(self, x, y, z):
+        """E1(alpha, beta): body components to wind axes."""
+        ca, sa, cb, sb = self.ca, self.sa, self.cb, self.sb
+        return ca * cb * x + sb * y + sa * cb * z, -ca * sb * x + cb * y - sa * sb * z, -sa * x + ca * z
+
+
+def position_ned(state: State) -> jnp.ndarray:
+    """Inertial position (north, east, down) in m, as winds take it."""
+    return jnp.stack([state.x, state.y, -state.h])
+
+
+class _Air:
+    """Air-relative velocity, air data and the aerodynamic forces of one state."""
+
+    def __init__(self, params: Params, state: State, trig: _Trig, wind: Wind, t):
+        wn, we, wd = (c for c in jnp.asarray(wind(t, position_ned(state)), state.V.dtype))
+        self.wind_body = trig.ned_to_body(wn, we, wd)
+        wx, wy, wz = self.wind_body
+        v = state.V
+        # Eqs. (29)-(31): body components of the inertial velocity minus the wind
+        vax, vay, vaz = v * trig.ca * trig.cb - wx, v * trig.sb - wy, v * trig.sa * trig.cb - wz
+        self.velocity = (vax, vay, vaz)
+        self.airspeed = safe_norm(jnp.stack([vax, vay, vaz]), axis=0)  # Eq. (28)
+        atm = _atmosphere.evaluate(params.atmosphere, state.h)
+        alpha_eff, beta_eff, qbar, mach = materialize(
+            safe_arctan2(vaz, vax),  # Eq. (26) corrected
+            safe_arcsin(vay / self.airspeed),  # Eq. (27)
+            0.5 * atm.density * self.airspeed**2,  # Eq. (32) with V_a
+            self.airspeed / atm.speed_of_sound,
+        )
+        self.alpha_eff, self.beta_eff, self.dynamic_pressure, self.mach = alpha_eff, beta_eff, qbar, mach
+        table = params.coefficients()
+        c_l, c_d, c_c = table.at(table.row_axis.cell(alpha_eff), table.col_axis.cell(beta_eff)).T
+        qs = qbar * params.wing_area
+        self.lift, self.drag, self.side = qs * c_l, qs * c_d, qs * c_c  # Eqs. (19)-(21)
+        # Eqs. (22)-(25): E2 = E1(alpha_eff, beta_eff)^T maps the air-relative
+        # wind axes to body axes; its columns, from the air velocity itself:
+        u = vax / self.airspeed, vay / self.airspeed, vaz / self.airspeed  # x of the air wind axes
+        horizontal = safe_norm(jnp.stack([vax, vaz]), axis=0)
+        cae, sae = safe_divide(vax, horizontal), safe_divide(vaz, horizontal)
+        cbe = horizontal / self.airspeed
+        sbe = u[1]
+        col_y = (-cae * sbe, cbe, -sae * sbe)
+        col_z = (-sae, jnp.zeros_like(sae), cae)
+        body = tuple(self.drag * u[i] + self.side * col_y[i] + self.lift * col_z[i] for i in range(3))
+        self.drag_prime, self.side_prime, self.lift_prime = trig.body_to_wind(*body)
+
+
+def _check(params: Params, state: State, command: Command) -> None:
+    """Types and shapes (trace time); values when they are concrete."""
+    if not isinstance(params, Params):
+        raise TypeError(f"params must be jaxflight.point_mass.Params (from point_mass.default_params()), got {type(params).__name__}")
+    params.check()
+    for arg, obj, cls in (("state", state, State), ("command", command, Command)):
+        if not isinstance(obj, cls):
+            raise TypeError(f"{arg} must be jaxflight.point_mass.{cls.__name__}, got {type(obj).__name__}")
+        for name, leaf in obj.__dict__.items():
+            shape = jnp.shape(leaf)
+            if shape != ():
+                raise ValueError(f"{arg}.{name} must be a scalar for one aircraft, got shape {shape}; batch aircraft with jax.vmap")
+            dtype = jnp.result_type(leaf)
+            if not jnp.issubdtype(dtype, jnp.floating):
+                raise TypeError(f"{arg}.{name} must be a floating-point value, got dtype {dtype}")
+            value = concrete(leaf)
+            if value is not None and not np.all(np.isfinite(value)):
+                raise ValueError(f"{arg}.{name} is {float(value)!r}; every field must be finite")
+    speed = concrete(state.V)
+    if speed is not None and speed < MIN_AIRSPEED:
+        raise ValueError(
+            f"state.V = {float(speed):g} m/s is below {MIN_AIRSPEED:g} m/s: the point-mass model divides by the speed "
+            "and its tables hold for flight, not for standing still"
+        )
+
+
+def _derivatives(params: Params, state: State, command: Command, wind: Wind, t):
+    trig = _Trig(state)
+    air = _Air(params, state, trig, wind, t)
+    m, g, v = params.mass, params.g, state.V
+
+    levels = _engine.thrust_levels(params.engine, state.h, air.mach)
+    thrust = _engine.thrust_at(levels, state.power)
+    throttle = jnp.clip(_engine.throttle_for_power(_engine.power_at(levels, command.thrust)), 0.0, 1.0)
+    power_dot = _engine.power_rate(state.power, _engine.commanded_power(throttle))
+
+    ca, sa, cb, sb, cf, sf, cg, sg = trig.ca, trig.sa, trig.cb, trig.sb, trig.cf, trig.sf, trig.cg, trig.sg
+    v_dot = (thrust * ca * cb - air.drag_prime) / m - g * sg  # (13)
+    lift_side = thrust * (cf * sa + sf * ca * sb) + air.lift_prime * cf + air.side_prime * sf
+    gamma_dot = safe_divide(lift_side / m - g * cg, v)  # (14)
+    turn = thrust * (sf * sa - cf * ca * sb) + air.lift_prime * sf - air.side_prime * cf
+    psi_dot = safe_divide(turn / m, v * cg)  # (15)
+    dstate = State(*materialize(
+        v_dot, gamma_dot, psi_dot,
+        v * cg * trig.cp, v * cg * trig.sp, v * sg,  # (16)-(18)
+        (command.alpha - state.alpha) / params.tau_alpha,  # (33)-(35)
+        (command.beta - state.beta) / params.tau_beta,
+        (command.phi - state.phi) / params.tau_phi,
+        power_dot,
+    ))  # fmt: skip
+    return dstate, (trig, air, thrust)
+
+
+def derivatives(params: Params, state: State, command: Command, wind: Wind | None = None, t=0.0) -> State:
+    """Time derivative of the state (a :class:`State` of rates, SI per s).
+
+    Pure: works under ``jit``, ``vmap`` and ``grad``. For one aircraft
+    (scalar fields); batch with ``jax.vmap``.
+
+    Args:
+        params: the aircraft (:func:`~jaxflight.point_mass.default_params`).
+        state: current state.
+        command: commanded alpha, beta, phi (rad) and thrust (N).
+        wind: a :class:`~jaxflight.Wind` (default: calm).
+        t: time (s), for time-varying winds.
+
+    A concrete state with a non-finite field or a speed below
+    :data:`MIN_AIRSPEED` raises ``ValueError``; traced states are not
+    checked here (rollouts report a per-sample status).
+    """
+    wind = check_wind(wind)
+    _check(params, state, command)
+    return _derivatives(params, state, command, wind, jnp.asarray(t, dtype=state.V.dtype))[0]
+
+
+def outputs(params: Params, state: State, command: Command, wind: Wind | None = None, t=0.0) -> Outputs:
+    """Thrust, air data, forces and load factor for one state (see :class:`Outputs`)."""
+    wind = check_wind(wind)
+    _check(params, state, command)
+    _, (trig, air, thrust) = _derivatives(params, state, command, wind, jnp.asarray(t, dtype=state.V.dtype))
+    v = state.V
+    ground = jnp.stack([v * trig.cg * trig.cp, v * trig.cg * trig.sp, -v * trig.sg])
+    return Outputs(
+        thrust=thrust, alpha_eff=air.alpha_eff, beta_eff=air.beta_eff, airspeed=air.airspeed, mach=air.mach,
+        dynamic_pressure=air.dynamic_pressure, L=air.lift, D=air.drag, C=air.side,
+        L_prime=air.lift_prime, D_prime=air.drag_prime, C_prime=air.side_prime,
+        load_factor=(air.lift_prime + thrust * trig.sa) / (params.mass * params.g),
+        lateral_load_factor=-(air.side_prime + thrust * trig.ca * trig.sb) / (params.mass * params.g),
+        ground_velocity=ground, wind_body=jnp.stack(air.wind_body),
+    )  # fmt: skip
+
+
+def envelope_status(params: Params, state: State, wind: Wind, t) -> jnp.ndarray:
+    """``Status.LEFT_ENVELOPE`` outside the model's envelope, else ``OK``.
+
+    The envelope: alpha_eff and beta_eff within the aerodynamic tables'
+    breakpoints, altitude from 0 to the top of the thrust tables (15,240 m)
+    and of the atmosphere, Mach up to the thrust tables' 1.0, airspeed at
+    least :data:`MIN_AIRSPEED` and |gamma| at most :data:`MAX_GAMMA`.
+    """
+    trig = _Trig(state)
+    air = _Air(params, state, trig, wind, t)
+    top = min(params.engine.idle.row_axis.upper, _atmosphere.upper_limit(params.atmosphere))
+    a_axis, b_axis, tol = params.cl.row_axis, params.cl.col_axis, TABLE_EDGE_TOLERANCE
+    inside = (
+        (air.alpha_eff >= a_axis.lower - tol)
+        & (air.alpha_eff <= a_axis.upper + tol)
+        & (air.beta_eff >= b_axis.lower - tol)
+        & (air.beta_eff <= b_axis.upper + tol)
+        & (state.h >= 0.0)
+        & (state.h <= top)
+        & (air.mach <= params.engine.idle.col_axis.upper)
+        & (air.airspeed >= MIN_AIRSPEED)
+        & (state.V >= MIN_AIRSPEED)
+        & (jnp.abs(state.gamma) <= MAX_GAMMA)
+    )
+    return jnp.where(inside, Status.OK, Status.LEFT_ENVELOPE).astype(jnp.int32)

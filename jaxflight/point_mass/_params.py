@@ -1,0 +1,154 @@
+"""Parameters of the four-control point-mass model.
+
+The aerodynamic data are three tables over (alpha_eff, beta_eff): the lift,
+drag and side-force coefficients C_L, C_D, C_C of the paper's Eqs. (19)-(21).
+The default tables are the paper's Table 1 (body-axis C_X, C_Y, C_Z of the
+F-16 at h = 3000 m, V = 200 m/s; ``jaxflight/data/paper_table1.json``)
+converted by Eqs. (36)-(38) at each breakpoint; the time constants are
+tau_alpha = 0.4 s, tau_beta = 0.4 s, tau_phi = 0.45 s (same source). Mass,
+wing area, g and the engine are the rigid-body F-16's (Stevens & Lewis), so
+the two models share everything the point mass does not replace.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+from importlib import resources
+
+import jax.numpy as jnp
+import numpy as np
+
+from jaxflight import atmosphere, units
+from jaxflight._pytree import pytree_dataclass, static
+from jaxflight._tables import Axis, Table2D, stack
+from jaxflight._validate import concrete
+from jaxflight.engine import EngineParams
+
+TAU_NAMES = ("tau_alpha", "tau_beta", "tau_phi")
+
+
+@pytree_dataclass
+class Params:
+    """Everything the point-mass model needs besides its state and command.
+
+    Attributes:
+        cl, cd, cc: lift, drag and side-force coefficients (dimensionless)
+            over (alpha_eff, beta_eff) in rad; the three tables share their
+            breakpoints. Lift acts along -z, drag along -x and side force
+            along -y of the air-relative wind axes. Their values are arrays
+            that ``grad`` reaches.
+        tau_alpha, tau_beta, tau_phi: time constants (s) of the first-order
+            lags of alpha, beta and bank angle behind their commands
+            (Eqs. 33-35).
+        mass: aircraft mass (kg).
+        wing_area: reference area S (m^2).
+        g: gravitational acceleration (m/s^2).
+        engine: the F100 thrust tables (N over altitude m, Mach), shared with
+            the rigid-body model.
+        atmosphere: static name, ``"stevens_lewis"`` or ``"isa1976"``.
+    """
+
+    cl: Table2D
+    cd: Table2D
+    cc: Table2D
+    tau_alpha: jnp.ndarray
+    tau_beta: jnp.ndarray
+    tau_phi: jnp.ndarray
+    mass: jnp.ndarray
+    wing_area: jnp.ndarray
+    g: jnp.ndarray
+    engine: EngineParams
+    atmosphere: str = static(default=atmosphere.STEVENS_LEWIS)
+
+    def coefficients(self) -> Table2D:
+        """C_L, C_D, C_C as one table with a trailing axis of 3 (one lookup)."""
+        return stack(self.cl, self.cd, self.cc)
+
+    def check(self) -> Params:
+        """Raise ``ValueError`` naming the field if the params are not usable.
+
+        Shapes are checked always (also on traced params); values (finite,
+        positive time constants and masses) when they are concrete.
+        """
+        atmosphere.check_model(self.atmosphere)
+        for name in ("cl", "cd", "cc"):
+            table = getattr(self, name)
+            if not isinstance(table, Table2D):
+                raise TypeError(f"Params.{name} must be a jaxflight Table2D over (alpha_eff, beta_eff), got {type(table).__name__}")
+            want = (table.row_axis.size, table.col_axis.size)
+            if tuple(jnp.shape(table.values)) != want:
+                raise ValueError(
+                    f"Params.{name}: values must have shape {want} to match its breakpoints "
+                    f"({table.row_axis.size} alpha_eff x {table.col_axis.size} beta_eff), got {tuple(jnp.shape(table.values))}"
+                )
+        if not (self.cl.row_axis == self.cd.row_axis == self.cc.row_axis and self.cl.col_axis == self.cd.col_axis == self.cc.col_axis):
+            raise ValueError("Params.cl, cd and cc must share their alpha_eff and beta_eff breakpoints")
+        for name in (*TAU_NAMES, "mass", "wing_area", "g"):
+            value = getattr(self, name)
+            if jnp.shape(value) != ():
+                raise ValueError(f"Params.{name} must be a scalar, got shape {jnp.shape(value)}; batch params with jax.vmap")
+            value_np = concrete(value)
+            if value_np is not None and not (np.isfinite(value_np) and value_np > 0):
+                unit = "s" if name.startswith("tau") else {"mass": "kg", "wing_area": "m^2", "g": "m/s^2"}[name]
+                raise ValueError(f"Params.{name} must be a positive, finite number ({unit}), got {float(value_np)!r}")
+        for name in ("cl", "cd", "cc"):
+            value_np = concrete(getattr(self, name).values)
+            if value_np is not None and not np.all(np.isfinite(value_np)):
+                raise ValueError(f"Params.{name}: table values must be finite")
+        return self
+
+
+@functools.lru_cache(maxsize=1)
+def _table1() -> dict:
+    return json.loads(resources.files("jaxflight").joinpath("data/paper_table1.json").read_text())
+
+
+def body_to_wind_coefficients(cx, cy, cz, alpha, beta):
+    """C_L, C_D, C_C from body-axis C_X, C_Y, C_Z at (alpha, beta) (rad): the
+    paper's Eqs. (36)-(38), i.e. the body-axis force rotated into wind axes
+    with lift, drag and side force counted along -z, -x and -y."""
+    ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
+    cl = cx * sa - cz * ca
+    cd = -cx * ca * cb - cy * sb - cz * sa * cb
+    cc = cx * ca * sb - cy * cb + cz * sa * sb
+    return cl, cd, cc
+
+
+def paper_table1() -> dict[str, np.ndarray]:
+    """The paper's Table 1 in SI: ``alpha``, ``beta`` breakpoints (rad) and the
+    body-axis ``CX``, ``CY``, ``CZ`` arrays (alpha x beta), float64."""
+    raw = _table1()
+    return {
+        "alpha": np.asarray(raw["axes"]["alpha_deg"], float) * units.DEG,
+        "beta": np.asarray(raw["axes"]["beta_deg"], float) * units.DEG,
+        **{k: np.asarray(raw[k], float) for k in ("CX", "CY", "CZ")},
+    }
+
+
+def default_params(dtype=None, *, atmosphere_model: str = atmosphere.STEVENS_LEWIS) -> Params:
+    """The paper's point-mass F-16: Table 1 converted to C_L, C_D, C_C, its
+    time constants, and the rigid-body F-16's mass, wing area, g and engine.
+
+    Args:
+        dtype: floating dtype of every array (default: JAX's default float).
+        atmosphere_model: ``"stevens_lewis"`` (the book's) or ``"isa1976"``.
+    """
+    from jaxflight.f16 import default_params as f16_params  # the shared airframe and engine
+
+    dtype = jnp.result_type(float) if dtype is None else jnp.dtype(dtype)
+    table = paper_table1()
+    a, b = np.meshgrid(table["alpha"], table["beta"], indexing="ij")
+    coefficients = body_to_wind_coefficients(table["CX"], table["CY"], table["CZ"], a, b)
+    alpha_axis = Axis(tuple(table["alpha"]), "alpha_eff")
+    beta_axis = Axis(tuple(table["beta"]), "beta_eff")
+    cl, cd, cc = (Table2D(values=jnp.asarray(c, dtype), row_axis=alpha_axis, col_axis=beta_axis) for c in coefficients)
+    rigid = f16_params(dtype, atmosphere_model=atmosphere_model)
+    tau = _table1()["time_constants_s"]
+    return Params(
+        cl=cl, cd=cd, cc=cc,
+        tau_alpha=jnp.asarray(tau["tau_alpha"], dtype), tau_beta=jnp.asarray(tau["tau_beta"], dtype),
+        tau_phi=jnp.asarray(tau["tau_phi"], dtype),
+        mass=rigid.mass, wing_area=rigid.wing_area, g=rigid.g, engine=rigid.engine,
+        atmosphere=atmosphere.check_model(atmosphere_model),
+    ).check()  # fmt: skip

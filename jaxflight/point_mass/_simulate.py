@@ -1,0 +1,141 @@
+"""Rollouts of the point-mass model (fixed-step RK4, see :mod:`jaxflight.integrate`)."""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+
+from jaxflight import integrate
+from jaxflight._validate import per_step, steps_for
+from jaxflight.flight_path import FlightPath
+from jaxflight.point_mass._model import Command, Params, State, _check, _derivatives, envelope_status
+from jaxflight.wind import Wind, check_wind
+
+CommandSchedule = Command | Callable[[jnp.ndarray, State], Command]
+
+
+def simulate(
+    params: Params,
+    initial: State,
+    commands: CommandSchedule,
+    *,
+    duration: float | None = None,
+    n_steps: int | None = None,
+    dt: float = 0.01,
+    wind: Wind | None = None,
+    save_every: int = 1,
+    checkpoint: int | str | None = "auto",
+    check_envelope: bool = True,
+) -> integrate.Trajectory:
+    """Fly the point-mass model from ``initial`` (one aircraft; ``vmap`` for many).
+
+    Args:
+        params: the aircraft (:func:`~jaxflight.point_mass.default_params`).
+        initial: the state at t = 0 (e.g. from :func:`~jaxflight.point_mass.trim`).
+        commands: a :class:`Command` with scalar fields (held constant), with
+            arrays of shape ``(n_steps,)`` (one value per step, held over the
+            step), or a pure function ``(t, state) -> Command`` (feedback).
+        duration: length of the rollout (s), a whole number of steps; or
+        n_steps: the number of steps (implied by array commands).
+        dt: the RK4 step (s); default 0.01.
+        wind: a :class:`~jaxflight.Wind` (default calm).
+        save_every: keep every n-th state.
+        checkpoint: segment length for memory-bounded gradients
+            (see :func:`jaxflight.integrate.rollout`).
+        check_envelope: report leaving the envelope in the status
+            (see :func:`~jaxflight.point_mass.envelope_status`).
+
+    Returns:
+        A :class:`~jaxflight.Trajectory` of :class:`State` with its status.
+    """
+    wind = check_wind(wind)
+    if not isinstance(initial, State):
+        raise TypeError(f"initial must be jaxflight.point_mass.State, got {type(initial).__name__}")
+    dtype = jnp.result_type(initial.V)
+    probe = Command(*(jnp.zeros((), dtype),) * 4)
+    _check(params, initial, probe)
+    if callable(commands) and not isinstance(commands, Command):
+        n = steps_for(duration, n_steps, dt)
+        out = jax.eval_shape(commands, jnp.zeros((), dtype), initial)
+        if not isinstance(out, Command):
+            raise TypeError(f"the command function must return jaxflight.point_mass.Command, got {type(out).__name__}")
+        for name, leaf in out.__dict__.items():
+            if leaf.shape != ():
+                raise ValueError(f"the command function's {name} must be a scalar, got shape {leaf.shape}")
+        return _rollout(params, initial, None, wind, commands, n, float(dt), save_every, checkpoint, check_envelope)
+    if not isinstance(commands, Command):
+        raise TypeError(f"commands must be jaxflight.point_mass.Command or a function (t, state) -> Command, got {type(commands).__name__}")
+    n = None if (duration is None and n_steps is None) else steps_for(duration, n_steps, dt)
+    for name, leaf in commands.__dict__.items():
+        if not jnp.issubdtype(jnp.result_type(leaf), jnp.floating) and not jnp.issubdtype(jnp.result_type(leaf), jnp.integer):
+            raise TypeError(f"commands.{name} must be numeric, got dtype {jnp.result_type(leaf)}")
+    schedule, n = per_step(commands, n, dtype, "commands")
+    return _rollout(params, initial, schedule, wind, None, n, float(dt), save_every, checkpoint, check_envelope)
+
+
+@functools.partial(jax.jit, static_argnums=(4, 5, 6, 7, 8, 9))
+def _rollout(params, initial, schedule, wind, command_fn, n_steps, dt, save_every, checkpoint, check_envelope):
+    """The compiled rollout (cached per structure, static settings and command function)."""
+
+    def field(t, y, u):
+        return _derivatives(params, y, u, wind, t)[0]
+
+    def check(t, y):
+        return envelope_status(params, y, wind, t)
+
+    return integrate.rollout(
+        field, initial, schedule if command_fn is None else command_fn, dt=dt, n_steps=n_steps,
+        check=check if check_envelope else None, save_every=save_every, checkpoint=checkpoint,
+    )  # fmt: skip
+
+
+def flight_path(params: Params, trajectory: integrate.Trajectory, wind: Wind | None = None) -> integrate.Trajectory:
+    """A point-mass trajectory as :class:`~jaxflight.FlightPath` (the names and
+    units the rigid body's :func:`jaxflight.f16.flight_path` gives).
+
+    ``wind`` must be the one the trajectory was flown in (it sets airspeed,
+    alpha_eff, beta_eff and, through Mach, the thrust). Works on one
+    trajectory; ``vmap`` it over a batch.
+    """
+    wind = check_wind(wind)
+    states = trajectory.state
+    if not isinstance(states, State):
+        raise TypeError(f"trajectory.state must hold point_mass.State, got {type(states).__name__}")
+    if jnp.ndim(states.V) != 1:
+        raise ValueError(f"flight_path takes one trajectory (states over time), got V of shape {jnp.shape(states.V)}; use jax.vmap")
+    return trajectory.replace(state=_flight_path(params, states, trajectory.time, wind))
+
+
+@jax.jit
+def _flight_path(params, states, time, wind):
+    def one(state, t):
+        # thrust depends on the state only (power, altitude, Mach), not the command
+        zero = jnp.zeros_like(state.V)
+        _, (_, air, thrust) = _derivatives(params, state, Command(zero, zero, zero, zero), wind, t)
+        return FlightPath(
+            V=state.V, gamma=state.gamma, psi=state.psi, x=state.x, y=state.y, h=state.h,
+            alpha=state.alpha, beta=state.beta, phi=state.phi, thrust=thrust,
+            airspeed=air.airspeed, alpha_eff=air.alpha_eff, beta_eff=air.beta_eff,
+        )  # fmt: skip
+
+    return jax.vmap(one)(states, time)
+
+
+def fly(
+    params: Params,
+    initial: State,
+    commands: CommandSchedule,
+    **options,
+) -> integrate.Trajectory:
+    """:func:`simulate`, returned as a :class:`~jaxflight.FlightPath` trajectory.
+
+    Same arguments as :func:`simulate`. The result has the fields (V, gamma,
+    psi, x, y, h, alpha, beta, phi, thrust, airspeed, alpha_eff, beta_eff)
+    that :func:`jaxflight.f16.flight_path` gives for the rigid body, so the
+    two models' trajectories compare by one subtraction.
+    """
+    trajectory = simulate(params, initial, commands, **options)
+    return flight_path(params, trajectory, options.get("wind"))
