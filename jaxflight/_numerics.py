@@ -59,6 +59,6 @@ def materialize(*xs: jnp.ndarray) -> tuple[jnp.ndarray, ...]:
     product with the identity makes XLA compute them once. Exact for finite
     values (x * 1 + 0 * y).
     """
-    stacked = jnp.stack(xs, axis=-1)
-    out = stacked @ jnp.eye(len(xs), dtype=stacked.dtype)
-    return tuple(out[..., i] for i in range(len(xs)))
+    stacked = jnp.stack(xs, axis=0)
+    out = jnp.eye(len(xs), dtype=stacked.dtype) @ stacked.reshape(len(xs), -1)
+    return tuple(out[i].reshape(jnp.shape(x)) for i, x in enumerate(xs))

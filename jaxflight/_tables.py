@@ -94,7 +94,7 @@ class Axis:
             x = x.astype(jnp.result_type(float))
         steps = np.diff(bp)
         if np.allclose(steps, steps[0], rtol=1e-12, atol=0.0):
-            s = (x - float(bp[0])) / float(steps[0])  # Python floats: keep the dtype of x
+            s = (x - float(bp[0])) * (1.0 / float(steps[0]))  # Python floats keep the dtype of x; a product fuses, a division may not
             # At a breakpoint the rounded quotient can fall a few ulps below
             # the integer, which would put x in the cell to its left. Choosing
             # the cell from s nudged up by 8 ulps makes every breakpoint start

@@ -57,7 +57,7 @@ def stevens_lewis(h: jnp.ndarray) -> AtmosphereState:
     h = jnp.asarray(h)
     tfac = 1.0 - _SL_TFAC_PER_M * h
     temperature = jnp.where(h >= _SL_TROPOPAUSE, _SL_T_STRAT, _SL_T0 * tfac)
-    density = _SL_RHO0 * tfac**4.14
+    density = _SL_RHO0 * jnp.exp(4.14 * jnp.log(tfac))  # tfac**4.14; XLA's pow is a slow scalar call on the CPU
     return AtmosphereState(
         density=density,
         temperature=temperature,
@@ -94,7 +94,8 @@ def isa1976(h: jnp.ndarray) -> AtmosphereState:
     t_tropo = _ISA_T0 + _ISA_LAPSE * geo
     in_tropo = geo < _ISA_H1
     temperature = jnp.where(in_tropo, t_tropo, _ISA_T1)
-    p_tropo = _ISA_P0 * (jnp.where(in_tropo, t_tropo, _ISA_T1) / _ISA_T0) ** (-_ISA_G0 / (_ISA_LAPSE * _ISA_R))
+    ratio = jnp.where(in_tropo, t_tropo, _ISA_T1) / _ISA_T0
+    p_tropo = _ISA_P0 * jnp.exp((-_ISA_G0 / (_ISA_LAPSE * _ISA_R)) * jnp.log(ratio))  # ratio ** exponent
     p_strat = _ISA_P1 * jnp.exp(-_ISA_G0 * (geo - _ISA_H1) / (_ISA_R * _ISA_T1))
     pressure = jnp.where(in_tropo, p_tropo, p_strat)
     return AtmosphereState(

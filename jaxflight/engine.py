@@ -52,7 +52,7 @@ def throttle_for_power(power: jnp.ndarray) -> jnp.ndarray:
     The book's gearing is discontinuous at throttle 0.77 (50.0038 % from
     below, 50.0026 % from above); the lower branch is used up to its end.
     """
-    return jnp.where(power <= 64.94 * 0.77, power / 64.94, (power + 117.38) / 217.38)
+    return jnp.where(power <= 64.94 * 0.77, power * (1.0 / 64.94), (power + 117.38) * (1.0 / 217.38))
 
 
 def _rtau(dp: jnp.ndarray) -> jnp.ndarray:

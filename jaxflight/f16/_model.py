@@ -20,6 +20,7 @@ from jaxflight import atmosphere as _atmosphere
 from jaxflight import _tables
 from jaxflight import engine as _engine
 from jaxflight._tables import Table1D
+from jaxflight._fastmath import atan2, sincos
 from jaxflight._numerics import materialize, safe_arcsin, safe_arctan2, safe_divide, safe_norm
 from jaxflight._pytree import pytree_dataclass
 from jaxflight.f16._params import (
@@ -155,9 +156,8 @@ class _Rotation:
         # The barrier makes XLA compute each sine and cosine once: without it,
         # its fusion pass copies them into every consumer (about 150
         # transcendentals per derivative instead of 6).
-        self.sphi, self.cphi, self.sth, self.cth, self.spsi, self.cpsi = materialize(
-            jnp.sin(phi), jnp.cos(phi), jnp.sin(theta), jnp.cos(theta), jnp.sin(psi), jnp.cos(psi)
-        )
+        (sphi, cphi), (sth, cth), (spsi, cpsi) = sincos(phi), sincos(theta), sincos(psi)
+        self.sphi, self.cphi, self.sth, self.cth, self.spsi, self.cpsi = materialize(sphi, cphi, sth, cth, spsi, cpsi)
 
     def to_body(self, n, e, d):
         sphi, cphi, sth, cth, spsi, cpsi = self.sphi, self.cphi, self.sth, self.cth, self.spsi, self.cpsi
@@ -187,8 +187,8 @@ def _air_data(params: F16Params, state: State, rot: _Rotation, wind: Wind, t) ->
     airspeed = safe_norm(jnp.stack([ua, va, wa]), axis=0)
     atm = _atmosphere.evaluate(params.atmosphere, state.h)
     alpha, beta, mach, qbar, rho = materialize(
-        safe_arctan2(wa, ua),
-        safe_arcsin(va / airspeed),
+        atan2(wa, ua),
+        atan2(va, safe_norm(jnp.stack([ua, wa]), axis=0)),  # asin(va / airspeed)
         airspeed / atm.speed_of_sound,
         0.5 * atm.density * airspeed**2,
         atm.density,

@@ -35,7 +35,8 @@ import numpy as np
 
 from jaxflight import atmosphere as _atmosphere
 from jaxflight import engine as _engine
-from jaxflight._numerics import materialize, safe_arcsin, safe_arctan2, safe_divide, safe_norm
+from jaxflight._fastmath import atan2, sincos
+from jaxflight._numerics import materialize, safe_divide, safe_norm
 from jaxflight._pytree import pytree_dataclass
 from jaxflight._validate import concrete
 from jaxflight.point_mass._params import Params
@@ -148,11 +149,12 @@ class _Trig:
 
     def __init__(self, state: State):
         # a fusion barrier: without it XLA recomputes each in every consumer
+        (self.sg, self.cg), (self.sp, self.cp), (self.sa, self.ca), (self.sb, self.cb), (self.sf, self.cf) = (
+            sincos(angle) for angle in (state.gamma, state.psi, state.alpha, state.beta, state.phi)
+        )
         (self.sg, self.cg, self.sp, self.cp, self.sa, self.ca, self.sb, self.cb, self.sf, self.cf) = materialize(
-            jnp.sin(state.gamma), jnp.cos(state.gamma), jnp.sin(state.psi), jnp.cos(state.psi),
-            jnp.sin(state.alpha), jnp.cos(state.alpha), jnp.sin(state.beta), jnp.cos(state.beta),
-            jnp.sin(state.phi), jnp.cos(state.phi),
-        )  # fmt: skip
+            self.sg, self.cg, self.sp, self.cp, self.sa, self.ca, self.sb, self.cb, self.sf, self.cf
+        )
 
     def ned_to_body(self, n, e, d):
         """A NED vector in body axes: E1^T Rx(phi) Ry(gamma) Rz(psi)."""
@@ -190,9 +192,10 @@ class _Air:
         self.velocity = (vax, vay, vaz)
         self.airspeed = safe_norm(jnp.stack([vax, vay, vaz]), axis=0)  # Eq. (28)
         atm = _atmosphere.evaluate(params.atmosphere, state.h)
+        horizontal = safe_norm(jnp.stack([vax, vaz]), axis=0)
         alpha_eff, beta_eff, qbar, mach = materialize(
-            safe_arctan2(vaz, vax),  # Eq. (26) corrected
-            safe_arcsin(vay / self.airspeed),  # Eq. (27)
+            atan2(vaz, vax),  # Eq. (26) corrected
+            atan2(vay, horizontal),  # Eq. (27): asin(V_ay / V_a)
             0.5 * atm.density * self.airspeed**2,  # Eq. (32) with V_a
             self.airspeed / atm.speed_of_sound,
         )
@@ -203,10 +206,11 @@ class _Air:
         self.lift, self.drag, self.side = qs * c_l, qs * c_d, qs * c_c  # Eqs. (19)-(21)
         # Eqs. (22)-(25): E2 = E1(alpha_eff, beta_eff)^T maps the air-relative
         # wind axes to body axes; its columns, from the air velocity itself:
-        u = vax / self.airspeed, vay / self.airspeed, vaz / self.airspeed  # x of the air wind axes
-        horizontal = safe_norm(jnp.stack([vax, vaz]), axis=0)
-        cae, sae = safe_divide(vax, horizontal), safe_divide(vaz, horizontal)
-        cbe = horizontal / self.airspeed
+        inv_airspeed = 1.0 / self.airspeed  # one division: they break XLA's fusions
+        u = vax * inv_airspeed, vay * inv_airspeed, vaz * inv_airspeed  # x of the air wind axes
+        inv_horizontal = safe_divide(1.0, horizontal)
+        cae, sae = vax * inv_horizontal, vaz * inv_horizontal
+        cbe = horizontal * inv_airspeed
         sbe = u[1]
         col_y = (-cae * sbe, cbe, -sae * sbe)
         col_z = (-sae, jnp.zeros_like(sae), cae)
@@ -251,17 +255,18 @@ def _derivatives(params: Params, state: State, command: Command, wind: Wind, t):
     power_dot = _engine.power_rate(state.power, _engine.commanded_power(throttle))
 
     ca, sa, cb, sb, cf, sf, cg, sg = trig.ca, trig.sa, trig.cb, trig.sb, trig.cf, trig.sf, trig.cg, trig.sg
-    v_dot = (thrust * ca * cb - air.drag_prime) / m - g * sg  # (13)
+    v_dot = (thrust * ca * cb - air.drag_prime) * (1.0 / m) - g * sg  # (13)
     lift_side = thrust * (cf * sa + sf * ca * sb) + air.lift_prime * cf + air.side_prime * sf
-    gamma_dot = safe_divide(lift_side / m - g * cg, v)  # (14)
+    inv_m, inv_v = 1.0 / m, safe_divide(1.0, v)
+    gamma_dot = (lift_side * inv_m - g * cg) * inv_v  # (14)
     turn = thrust * (sf * sa - cf * ca * sb) + air.lift_prime * sf - air.side_prime * cf
-    psi_dot = safe_divide(turn / m, v * cg)  # (15)
+    psi_dot = turn * inv_m * safe_divide(inv_v, cg)  # (15)
     dstate = State(*materialize(
         v_dot, gamma_dot, psi_dot,
         v * cg * trig.cp, v * cg * trig.sp, v * sg,  # (16)-(18)
-        (command.alpha - state.alpha) / params.tau_alpha,  # (33)-(35)
-        (command.beta - state.beta) / params.tau_beta,
-        (command.phi - state.phi) / params.tau_phi,
+        (command.alpha - state.alpha) * (1.0 / params.tau_alpha),  # (33)-(35)
+        (command.beta - state.beta) * (1.0 / params.tau_beta),
+        (command.phi - state.phi) * (1.0 / params.tau_phi),
         power_dot,
     ))  # fmt: skip
     return dstate, (trig, air, thrust)

@@ -1,0 +1,54 @@
+"""The arithmetic-only sin, cos and atan2 against NumPy's library functions."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxflight import _fastmath as fm
+
+
+def _ulps(got, want, dtype):
+    got = np.asarray(got, np.float64)
+    spacing = np.spacing(np.abs(want).astype(dtype)).astype(np.float64)
+    return np.abs(got - want) / np.maximum(spacing, np.finfo(dtype).tiny)
+
+
+@pytest.mark.parametrize("dtype, bound", [(np.float64, 2.5), (np.float32, 2.0)])
+def test_sincos_within_a_few_ulp(dtype, bound):
+    x = np.concatenate([np.linspace(-50.0, 50.0, 200_001), np.linspace(-1e-3, 1e-3, 2001), [0.0, np.pi / 2, -np.pi, 1e4]])
+    x = x.astype(dtype)
+    s, c = jax.jit(fm.sincos)(jnp.asarray(x))
+    assert s.dtype == dtype and c.dtype == dtype
+    ref = x.astype(np.float64)
+    # error relative to the ulp of the result, or absolute near the zeros of sin/cos
+    scale = np.finfo(dtype).eps
+    assert np.max(np.minimum(_ulps(s, np.sin(ref), dtype), np.abs(np.asarray(s, np.float64) - np.sin(ref)) / scale)) <= bound
+    assert np.max(np.minimum(_ulps(c, np.cos(ref), dtype), np.abs(np.asarray(c, np.float64) - np.cos(ref)) / scale)) <= bound
+
+
+@pytest.mark.parametrize("dtype, bound", [(np.float64, 4.0), (np.float32, 4.0)])
+def test_atan2_within_a_few_ulp_in_every_quadrant(dtype, bound):
+    rng = np.random.default_rng(1)
+    y = np.concatenate([rng.normal(size=200_000), rng.normal(size=1000) * 1e-6, [0.0, 1.0, -1.0, 1.0, 0.0]]).astype(dtype)
+    x = np.concatenate([rng.normal(size=200_000), rng.normal(size=1000), [1.0, 0.0, 0.0, 1.0, -1.0]]).astype(dtype)
+    got = jax.jit(fm.atan2)(jnp.asarray(y), jnp.asarray(x))
+    want = np.arctan2(y.astype(np.float64), x.astype(np.float64))
+    assert np.max(np.minimum(_ulps(got, want, dtype), np.abs(np.asarray(got, np.float64) - want) / np.finfo(dtype).eps)) <= bound
+    assert float(fm.atan2(jnp.zeros(()), jnp.zeros(()))) == 0.0  # the origin: 0, like safe_arctan2
+
+
+def test_gradients_are_the_analytic_ones():
+    x = jnp.linspace(-7.0, 7.0, 101)
+    ds = jax.vmap(jax.grad(lambda v: fm.sincos(v)[0]))(x)
+    dc = jax.vmap(jax.grad(lambda v: fm.sincos(v)[1]))(x)
+    np.testing.assert_allclose(ds, np.cos(np.asarray(x)), atol=3e-16)
+    np.testing.assert_allclose(dc, -np.sin(np.asarray(x)), atol=3e-16)
+    y, xx = jnp.asarray([0.3, -2.0, 1e-3]), jnp.asarray([-1.0, 0.5, 2.0])
+    gy, gx = jax.vmap(jax.grad(fm.atan2, argnums=(0, 1)))(y, xx)
+    r2 = np.asarray(y) ** 2 + np.asarray(xx) ** 2
+    np.testing.assert_allclose(gy, np.asarray(xx) / r2, rtol=1e-14)
+    np.testing.assert_allclose(gx, -np.asarray(y) / r2, rtol=1e-14)
+    assert float(jax.grad(fm.atan2)(jnp.zeros(()), jnp.zeros(()))) == 0.0
