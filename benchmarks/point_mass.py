@@ -36,22 +36,12 @@ import time
 from pathlib import Path
 
 
-def _host_devices() -> int:
-    """--host-devices N (before JAX starts: XLA reads its flags once)."""
-    for i, arg in enumerate(sys.argv):
-        if arg == "--host-devices" and i + 1 < len(sys.argv):
-            return int(sys.argv[i + 1])
-        if arg.startswith("--host-devices="):
-            return int(arg.split("=", 1)[1])
-    return os.cpu_count() or 1
+sys.path.insert(0, str(Path(__file__).parent))
+from _devices import configure_host_devices, shard_batch  # noqa: E402
 
-
-HOST_DEVICES = _host_devices()
-os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count={HOST_DEVICES}".strip()
+HOST_DEVICES = configure_host_devices()
 
 import jax  # noqa: E402
-from jax.sharding import AxisType, NamedSharding  # noqa: E402
-from jax.sharding import PartitionSpec as P  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
@@ -60,7 +50,6 @@ import jax.numpy as jnp  # noqa: E402
 from jaxflight import f16  # noqa: E402
 from jaxflight import point_mass as pm  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).parent))
 from rollout import _best_time, _memory  # noqa: E402
 from rollout import _trimmed as _trimmed_f16  # noqa: E402
 
@@ -75,15 +64,6 @@ def _trimmed(dtype, batch):
     return params, states.replace(h=states.h + offsets), trim.command
 
 
-def _shard(tree, batch):
-    """Spread the batch axis over the host devices (when it divides evenly)."""
-    n = jax.device_count()
-    if n == 1 or batch % n:
-        return tree
-    mesh = jax.make_mesh((n,), ("batch",), axis_types=(AxisType.Auto,))
-    return jax.device_put(tree, NamedSharding(mesh, P("batch")))
-
-
 def _compiled_rollout(model, dtype, batch, n_steps):
     if model == "point_mass":
         params, states, command = _trimmed(dtype, batch)
@@ -96,7 +76,7 @@ def _compiled_rollout(model, dtype, batch, n_steps):
         def run(s):
             return f16.simulate(params, s, controls, n_steps=n_steps, save_every=n_steps).final.h
 
-    states = _shard(states, batch)
+    states = shard_batch(states, batch)
     start = time.perf_counter()
     compiled = jax.jit(jax.vmap(run)).lower(states).compile()
     return compiled, states, time.perf_counter() - start

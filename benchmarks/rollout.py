@@ -4,7 +4,8 @@ What is measured (one process, one run, so the ratios are fair):
 
 * ``rollout``: aircraft-steps per second of ``jax.jit(jax.vmap(f16.simulate))``
   (RK4, dt 0.01 s, trimmed at 3000 m and 200 m/s, batch 1, 1,024 and 16,384,
-  float32 and float64). Compile time is measured separately (ahead-of-time
+  float32 and float64), the batch sharded over the host CPU devices
+  (``--host-devices``, default one per core; see ``_devices.py``). Compile time is measured separately (ahead-of-time
   ``lower().compile()``); the rate is the best of several timed calls after a
   warm-up, synchronised with ``jax.block_until_ready``. The horizon is chosen
   per batch so that one call lasts about a second; the rate does not depend on
@@ -40,7 +41,12 @@ import sys
 import time
 from pathlib import Path
 
-import jax
+sys.path.insert(0, str(Path(__file__).parent))
+from _devices import configure_host_devices, shard_batch  # noqa: E402
+
+HOST_DEVICES = configure_host_devices()
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
@@ -48,7 +54,6 @@ import jax.numpy as jnp  # noqa: E402
 
 from jaxflight import f16  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).parent))
 DT = 0.01
 
 
@@ -87,12 +92,13 @@ def bench_rollout(dtype, batch, n_steps, repeats):
         return f16.simulate(params, s, controls, n_steps=n_steps, save_every=n_steps).final.h
 
     fn = jax.jit(jax.vmap(run))
+    states = shard_batch(states, batch)
     start = time.perf_counter()
     compiled = fn.lower(states).compile()
     compile_s = time.perf_counter() - start
     seconds = _best_time(compiled, (states,), repeats)
     return {
-        "benchmark": "rollout", "model": "f16", "dtype": jnp.dtype(dtype).name, "batch": batch,
+        "benchmark": "rollout", "model": "f16", "host_devices": jax.device_count(), "dtype": jnp.dtype(dtype).name, "batch": batch,
         "n_steps": n_steps, "aircraft_steps_per_s": batch * n_steps / seconds, "compile_s": compile_s,
         "seconds_per_call": seconds,
     }  # fmt: skip
@@ -142,6 +148,7 @@ def main() -> None:
     parser.add_argument("--json", metavar="FILE", help="write the records to FILE (a JSON list)")
     parser.add_argument("--quick", action="store_true", help="smaller batches and horizons")
     parser.add_argument("--no-gradient", action="store_true", help="skip the 65-s gradient measurements")
+    parser.add_argument("--host-devices", type=int, default=HOST_DEVICES, help="CPU devices to shard batches over (default: one per core)")
     args = parser.parse_args()
 
     records = []

@@ -13,9 +13,10 @@ import numpy as np
 def concrete(x: Any) -> np.ndarray | None:
     """``x`` as a NumPy array if it is a concrete value, ``None`` under tracing."""
     try:
-        return np.asarray(x)
+        arr = np.asarray(x)
     except (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError, TypeError):
         return None
+    return None if arr.dtype == object else arr  # e.g. a ShapeDtypeStruct from eval_shape
 
 
 def check_range(name: str, value: Any, lower: float, upper: float, unit: str, hint: str = "") -> None:
@@ -74,3 +75,26 @@ def per_step(controls: Any, n_steps: int | None, dtype, what: str) -> tuple[Any,
     if n_steps is None:
         raise ValueError(f"constant {what} need a rollout length: give duration (s) or n_steps")
     return jax.tree.map(lambda a: jnp.broadcast_to(jnp.asarray(a, dtype), (n_steps,)), controls), n_steps
+
+
+def schedule_inputs(inputs: Any, cls: type, what: str, initial: Any, dtype, duration, n_steps, dt, check_output) -> tuple[Any, Any, int]:
+    """Sort a rollout's inputs into (per-step arrays, None, n) or (None, function, n).
+
+    ``inputs`` is an instance of ``cls`` (scalars held constant or arrays over
+    the steps) or a pure function ``(t, state) -> cls``; ``check_output(out)``
+    validates one evaluation of such a function (shapes only, via
+    ``jax.eval_shape``). ``what`` names the inputs in messages.
+    """
+    name = f"jaxflight.{cls.__module__.split('.')[1]}.{cls.__name__}"
+    if callable(inputs) and not isinstance(inputs, cls):
+        n = steps_for(duration, n_steps, dt)
+        out = jax.eval_shape(inputs, jnp.zeros((), dtype), initial)
+        if not isinstance(out, cls):
+            raise TypeError(f"the {what} function must return {name}, got {type(out).__name__}")
+        check_output(out)
+        return None, inputs, n
+    if not isinstance(inputs, cls):
+        raise TypeError(f"{what} must be {name} or a function (t, state) -> {cls.__name__}, got {type(inputs).__name__}")
+    n = None if (duration is None and n_steps is None) else steps_for(duration, n_steps, dt)
+    schedule, n = per_step(inputs, n, dtype, what)
+    return schedule, None, n

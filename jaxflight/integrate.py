@@ -20,6 +20,7 @@ segment boundaries and recomputes one segment at a time, so memory grows with
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, Callable
 
@@ -190,3 +191,33 @@ def rollout(
     time = (jnp.arange(n_blocks + 1) * save_every).astype(dtype) * dt  # step index first, then one product
     status_time = jnp.where(status_step >= 0, status_step.astype(dtype) * dt, jnp.nan)
     return Trajectory(time=time, state=states, control=us, status=status, status_time=status_time)
+
+
+def compiled_rollout(derivatives: Callable, envelope: Callable) -> Callable:
+    """A jitted rollout of a model, from its pieces.
+
+    Args:
+        derivatives: ``(params, state, inputs, wind, t) -> (dstate, extras)``.
+        envelope: ``(params, state, wind, t) -> int32 status``.
+
+    Returns:
+        ``run(params, initial, schedule, wind, input_fn, n_steps, dt,
+        save_every, checkpoint, check_envelope)`` with either per-step
+        ``schedule`` arrays or a feedback ``input_fn`` (the other None); the
+        last six arguments are static (compiled once per setting).
+    """
+
+    @functools.partial(jax.jit, static_argnums=(4, 5, 6, 7, 8, 9))
+    def run(params, initial, schedule, wind, input_fn, n_steps, dt, save_every, checkpoint, check_envelope):
+        def field(t, y, u):
+            return derivatives(params, y, u, wind, t)[0]
+
+        def check(t, y):
+            return envelope(params, y, wind, t)
+
+        return rollout(
+            field, initial, schedule if input_fn is None else input_fn, dt=dt, n_steps=n_steps,
+            check=check if check_envelope else None, save_every=save_every, checkpoint=checkpoint,
+        )  # fmt: skip
+
+    return run

@@ -50,12 +50,17 @@ def test_float32_gradient_is_finite_and_close():
         trim = f16.trim(params, 200.0, 3000.0)
 
         def f(delta):
-            c = trim.controls.replace(elevator=trim.controls.elevator + delta)
-            return jnp.mean((f16.simulate(params, trim.state, c, n_steps=200).state.h - 3000.0) ** 2)
+            # the controls and horizon of tests/test_simulate.py's gradient tests, so that
+            # the float64 gradient reuses their compiled rollout
+            c = trim.controls.replace(elevator=trim.controls.elevator + delta[0], throttle=trim.controls.throttle + delta[1])
+            return jnp.mean((f16.simulate(params, trim.state, c, n_steps=100).state.h - 3000.0) ** 2)
 
         return f
 
-    g32 = jax.grad(loss(jnp.float32))(jnp.asarray(5e-4, jnp.float32))
-    g64 = jax.grad(loss(jnp.float64))(jnp.asarray(5e-4, jnp.float64))
-    assert g32.dtype == jnp.float32
-    assert float(g32) == pytest.approx(float(g64), rel=1e-2)
+    # an offset large enough that the altitude error is far above float32's
+    # resolution of 3000 m (2.4e-4 m)
+    g32 = jax.grad(loss(jnp.float32))(jnp.asarray([5e-3, 0.05], jnp.float32))
+    g64 = jax.grad(loss(jnp.float64))(jnp.asarray([5e-3, 0.05], jnp.float64))
+    assert g32.dtype == jnp.float32 and bool(jnp.all(jnp.isfinite(g32)))
+    assert float(g32[0]) == pytest.approx(float(g64[0]), rel=1e-2)
+    assert float(g32[1]) == pytest.approx(float(g64[1]), rel=1e-2)

@@ -405,10 +405,11 @@ def test_float32_rollout_accuracy(params):
     a = pm.simulate(params, trim.state, trim.command, duration=60.0, save_every=100)
     b = pm.simulate(p32, cast(trim.state), cast(trim.command), duration=60.0, save_every=100)
     assert b.state.V.dtype == jnp.float32 and int(b.status) == Status.OK
-    # the accuracy stated in the README for float32 over 60 s
-    assert float(jnp.max(jnp.abs(b.state.V - a.state.V))) < 0.05
-    assert float(jnp.max(jnp.abs(b.state.h - a.state.h))) < 2.0
-    assert float(jnp.max(jnp.hypot(b.state.x - a.state.x, b.state.y - a.state.y))) < 5.0
+    # measured: 0.33 m in position, speed and altitude unchanged (the README's
+    # figures); the bounds are about twice that
+    assert float(jnp.max(jnp.abs(b.state.V - a.state.V))) < 1e-3
+    assert float(jnp.max(jnp.abs(b.state.h - a.state.h))) < 0.02
+    assert float(jnp.max(jnp.hypot(b.state.x - a.state.x, b.state.y - a.state.y))) < 0.7
 
 
 # --- the two models side by side --------------------------------------------------

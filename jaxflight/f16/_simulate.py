@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 from typing import Callable
 
 import jax
@@ -10,7 +9,7 @@ import jax.numpy as jnp
 
 from jaxflight import engine as _engine
 from jaxflight import integrate
-from jaxflight._validate import per_step, steps_for
+from jaxflight._validate import schedule_inputs
 from jaxflight.f16._model import Controls, F16Params, State, _air_data, _check, _derivatives, _Rotation, envelope_status
 from jaxflight.flight_path import FlightPath, path_angles
 from jaxflight.wind import Wind, check_wind
@@ -53,40 +52,14 @@ def simulate(
     """
     wind = check_wind(wind)
     dtype = initial.u.dtype if isinstance(initial, State) else jnp.result_type(float)
-    probe = Controls(*(jnp.zeros((), dtype),) * 4)
-    _check(params, initial, probe)
-    if callable(controls) and not isinstance(controls, Controls):
-        n = steps_for(duration, n_steps, dt)
-        schedule = controls
-        out = jax.eval_shape(controls, jnp.zeros((), dtype), initial)
-        if not isinstance(out, Controls):
-            raise TypeError(f"the control function must return jaxflight.f16.Controls, got {type(out).__name__}")
-        _check(params, initial, out)
-    elif isinstance(controls, Controls):
-        n = None if (duration is None and n_steps is None) else steps_for(duration, n_steps, dt)
-        schedule, n = per_step(controls, n, dtype, "controls")
-    else:
-        raise TypeError(f"controls must be jaxflight.f16.Controls or a function (t, state) -> Controls, got {type(controls).__name__}")
-
-    if callable(schedule):
-        return _rollout(params, initial, None, wind, schedule, n, float(dt), save_every, checkpoint, check_envelope)
-    return _rollout(params, initial, schedule, wind, None, n, float(dt), save_every, checkpoint, check_envelope)
+    _check(params, initial, Controls(*(jnp.zeros((), dtype),) * 4))
+    schedule, control_fn, n = schedule_inputs(
+        controls, Controls, "controls", initial, dtype, duration, n_steps, dt, lambda out: _check(params, initial, out)
+    )
+    return _rollout(params, initial, schedule, wind, control_fn, n, float(dt), save_every, checkpoint, check_envelope)
 
 
-@functools.partial(jax.jit, static_argnums=(4, 5, 6, 7, 8, 9))
-def _rollout(params, initial, schedule, wind, control_fn, n_steps, dt, save_every, checkpoint, check_envelope):
-    """The compiled rollout (cached per structure, static settings and control function)."""
-
-    def field(t, y, u):
-        return _derivatives(params, y, u, wind, t)[0]
-
-    def check(t, y):
-        return envelope_status(params, y, wind, t)
-
-    return integrate.rollout(
-        field, initial, schedule if control_fn is None else control_fn, dt=dt, n_steps=n_steps,
-        check=check if check_envelope else None, save_every=save_every, checkpoint=checkpoint,
-    )  # fmt: skip
+_rollout = integrate.compiled_rollout(_derivatives, envelope_status)
 
 
 def flight_path(params: F16Params, trajectory: integrate.Trajectory, wind: Wind | None = None) -> integrate.Trajectory:

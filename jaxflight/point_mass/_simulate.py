@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
 
 from jaxflight import integrate
-from jaxflight._validate import per_step, steps_for
+from jaxflight._validate import schedule_inputs
 from jaxflight.flight_path import FlightPath
 from jaxflight.point_mass._model import Command, Params, State, _check, _derivatives, envelope_status
 from jaxflight.wind import Wind, check_wind
@@ -55,41 +54,14 @@ def simulate(
     if not isinstance(initial, State):
         raise TypeError(f"initial must be jaxflight.point_mass.State, got {type(initial).__name__}")
     dtype = jnp.result_type(initial.V)
-    probe = Command(*(jnp.zeros((), dtype),) * 4)
-    _check(params, initial, probe)
-    if callable(commands) and not isinstance(commands, Command):
-        n = steps_for(duration, n_steps, dt)
-        out = jax.eval_shape(commands, jnp.zeros((), dtype), initial)
-        if not isinstance(out, Command):
-            raise TypeError(f"the command function must return jaxflight.point_mass.Command, got {type(out).__name__}")
-        for name, leaf in out.__dict__.items():
-            if leaf.shape != ():
-                raise ValueError(f"the command function's {name} must be a scalar, got shape {leaf.shape}")
-        return _rollout(params, initial, None, wind, commands, n, float(dt), save_every, checkpoint, check_envelope)
-    if not isinstance(commands, Command):
-        raise TypeError(f"commands must be jaxflight.point_mass.Command or a function (t, state) -> Command, got {type(commands).__name__}")
-    n = None if (duration is None and n_steps is None) else steps_for(duration, n_steps, dt)
-    for name, leaf in commands.__dict__.items():
-        if not jnp.issubdtype(jnp.result_type(leaf), jnp.floating) and not jnp.issubdtype(jnp.result_type(leaf), jnp.integer):
-            raise TypeError(f"commands.{name} must be numeric, got dtype {jnp.result_type(leaf)}")
-    schedule, n = per_step(commands, n, dtype, "commands")
-    return _rollout(params, initial, schedule, wind, None, n, float(dt), save_every, checkpoint, check_envelope)
+    _check(params, initial, Command(*(jnp.zeros((), dtype),) * 4))
+    schedule, command_fn, n = schedule_inputs(
+        commands, Command, "commands", initial, dtype, duration, n_steps, dt, lambda out: _check(params, initial, out)
+    )
+    return _rollout(params, initial, schedule, wind, command_fn, n, float(dt), save_every, checkpoint, check_envelope)
 
 
-@functools.partial(jax.jit, static_argnums=(4, 5, 6, 7, 8, 9))
-def _rollout(params, initial, schedule, wind, command_fn, n_steps, dt, save_every, checkpoint, check_envelope):
-    """The compiled rollout (cached per structure, static settings and command function)."""
-
-    def field(t, y, u):
-        return _derivatives(params, y, u, wind, t)[0]
-
-    def check(t, y):
-        return envelope_status(params, y, wind, t)
-
-    return integrate.rollout(
-        field, initial, schedule if command_fn is None else command_fn, dt=dt, n_steps=n_steps,
-        check=check if check_envelope else None, save_every=save_every, checkpoint=checkpoint,
-    )  # fmt: skip
+_rollout = integrate.compiled_rollout(_derivatives, envelope_status)
 
 
 def flight_path(params: Params, trajectory: integrate.Trajectory, wind: Wind | None = None) -> integrate.Trajectory:
