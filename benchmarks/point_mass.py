@@ -144,6 +144,8 @@ def main() -> None:
     parser.add_argument("--json", metavar="FILE", help="write the records to FILE (a JSON list)")
     parser.add_argument("--quick", action="store_true", help="smaller batches and horizons")
     parser.add_argument("--no-gradient", action="store_true", help="skip the gradient measurements")
+    parser.add_argument("--no-rollout", action="store_true",
+                        help="skip the rollout measurements (with --json: replace only the gradient records in FILE)")
     parser.add_argument("--host-devices", type=int, default=HOST_DEVICES, help="CPU devices to shard batches over (default: one per core)")
     args = parser.parse_args()
 
@@ -156,7 +158,7 @@ def main() -> None:
     rounds = 2 if args.quick else 5
     print(f"host devices: {jax.device_count()}")
     print(f"\n{'dtype':8} {'batch':>6} {'point-mass steps/s':>19} {'rigid steps/s':>14} {'ratio':>6} {'pm compile s':>13}")
-    for dtype in (jnp.float32, jnp.float64):
+    for dtype in (jnp.float32, jnp.float64) if not args.no_rollout else ():
         for batch, n_steps in plan:
             point, rigid = bench_pair(dtype, batch, n_steps, rounds)
             records += [point, rigid]
@@ -165,11 +167,12 @@ def main() -> None:
 
     if not args.no_gradient:
         n_steps = 2000 if args.quick else 10000
-        grad_plan = [(1, "auto"), (1, None)] + ([] if args.quick else [(1024, "auto")])
+        grad_plan = [(1, "auto"), (1, None)]
         print(f"\nGradient of a {n_steps * DT:g}-s point-mass rollout loss w.r.t. the tables and time constants:")
         print(f"{'dtype':8} {'batch':>6} {'checkpoint':>10} {'fwd s':>8} {'grad s':>8} {'ratio':>6} {'fwd MB':>8} {'grad MB':>8} {'grad compile s':>15}")
         for dtype in (jnp.float32, jnp.float64):
-            for batch, checkpoint in grad_plan:
+            # batch 1,024 in float32 only: in float64 it takes minutes per call
+            for batch, checkpoint in grad_plan + ([(1024, "auto")] if dtype == jnp.float32 and not args.quick else []):
                 r = bench_gradient(dtype, batch, n_steps, checkpoint, 2 if args.quick else 3)
                 records.append(r)
                 mb = lambda b: f"{b / 2**20:8.1f}" if b is not None else f"{'-':>8}"  # noqa: E731
@@ -180,6 +183,9 @@ def main() -> None:
     for r in records:
         r.update(machine)
     if args.json:
+        if args.no_rollout and Path(args.json).exists():  # keep the rollout records of an earlier run
+            kept = [r for r in json.loads(Path(args.json).read_text()) if r.get("benchmark") != "gradient"]
+            records = kept + records
         Path(args.json).write_text(json.dumps(records, indent=1))
         print(f"\nwrote {len(records)} records to {args.json}")
 

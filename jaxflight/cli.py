@@ -30,7 +30,53 @@ def _finite(text: str) -> float:
     return value
 
 
+def _fly_point_mass(args: argparse.Namespace) -> int:
+    import jax
+    import jax.numpy as jnp
+
+    from jaxflight import Status, Wind
+    from jaxflight import point_mass as pm
+    from jaxflight.status import describe
+
+    dtype = jnp.float32 if args.float32 else jnp.float64
+    params = pm.default_params(dtype, atmosphere_model=args.atmosphere)
+    wind = Wind.constant(north=args.wind_north, east=args.wind_east, down=0.0)
+    try:
+        trimmed = pm.trim(
+            params, args.airspeed, args.altitude, gamma=math.radians(args.gamma_deg),
+            turn_rate=math.radians(args.turn_rate_deg), sideslip=math.radians(args.sideslip_deg), wind=wind,
+        )  # fmt: skip
+    except ValueError as exc:
+        print(f"jaxflight fly: {exc}", file=sys.stderr)
+        return 2
+    if int(trimmed.status) != Status.OK:
+        print(f"jaxflight fly: trim failed: {describe(trimmed.status)}", file=sys.stderr)
+        return 1
+    s, c = trimmed.state, trimmed.command
+    print(f"Trimmed point-mass model at {args.airspeed:g} m/s, {args.altitude:g} m, gamma {args.gamma_deg:g} deg, "
+          f"turn rate {args.turn_rate_deg:g} deg/s, sideslip {args.sideslip_deg:g} deg "
+          f"({int(trimmed.iterations)} Newton iterations, largest residual {float(jnp.max(jnp.abs(trimmed.residual))):.1e}):")  # fmt: skip
+    print(f"  alpha {math.degrees(float(c.alpha)):8.4f} deg   beta {math.degrees(float(c.beta)):8.4f} deg   "
+          f"bank {math.degrees(float(c.phi)):8.4f} deg   thrust {float(c.thrust):9.1f} N")  # fmt: skip
+    start = time.perf_counter()
+    path = pm.fly(params, s, c, duration=args.duration, dt=args.dt, wind=wind)
+    jax.block_until_ready(path.state.h)
+    elapsed = time.perf_counter() - start
+    end = jax.tree.map(lambda a: a[-1], path.state)
+    print(f"Flew {args.duration:g} s at dt {args.dt:g} s ({len(path.time) - 1} RK4 steps, {elapsed:.1f} s incl. compile); "
+          f"status: {describe(path.status)}")  # fmt: skip
+    print(f"  airspeed {float(end.airspeed):.4f} m/s (largest deviation {float(jnp.max(jnp.abs(path.state.airspeed - args.airspeed))):.2e} m/s)")
+    print(f"  altitude {float(end.h):.4f} m (largest deviation {float(jnp.max(jnp.abs(path.state.h - args.altitude))):.2e} m)")
+    print(f"  position north {float(end.x):.1f} m, east {float(end.y):.1f} m; course {math.degrees(float(end.psi)):.2f} deg")
+    return 0 if int(path.status) == Status.OK else 1
+
+
 def _fly(args: argparse.Namespace) -> int:
+    if args.model == "point-mass":
+        return _fly_point_mass(args)
+    if args.sideslip_deg != 0.0:
+        print("jaxflight fly: --sideslip-deg applies to --model point-mass (the F-16 trims coordinated, beta = 0)", file=sys.stderr)
+        return 2
     import jax
 
     jax.config.update("jax_enable_x64", not args.float32)
@@ -79,11 +125,13 @@ def _fly(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="jaxflight", description="Differentiable, batched flight simulation in JAX.")
     sub = parser.add_subparsers(dest="command")
-    fly = sub.add_parser("fly", help="trim the Stevens & Lewis F-16 and fly it (the default command)")
+    fly = sub.add_parser("fly", help="trim the Stevens & Lewis F-16 (or the point-mass model) and fly it (the default command)")
+    fly.add_argument("--model", choices=("f16", "point-mass"), default="f16", help="rigid-body F-16 (default) or the point-mass model")
     fly.add_argument("--airspeed", type=_positive(float), default=200.0, help="true airspeed, m/s (default 200)")
     fly.add_argument("--altitude", type=_finite, default=3000.0, help="altitude, m (default 3000)")
     fly.add_argument("--gamma-deg", type=_finite, default=0.0, help="flight-path angle, deg (default 0)")
     fly.add_argument("--turn-rate-deg", type=_finite, default=0.0, help="coordinated turn rate, deg/s (default 0)")
+    fly.add_argument("--sideslip-deg", type=_finite, default=0.0, help="held sideslip, deg (point-mass model only; default 0)")
     fly.add_argument("--wind-north", type=_finite, default=0.0, help="wind towards north, m/s (default 0)")
     fly.add_argument("--wind-east", type=_finite, default=0.0, help="wind towards east, m/s (default 0)")
     fly.add_argument("--duration", type=_positive(float), default=60.0, help="flight time, s (default 60)")

@@ -36,3 +36,15 @@ def test_bad_numbers_are_rejected_by_the_parser(capsys):
 def test_unflyable_trim_exits_nonzero(capsys):
     assert cli.main(["fly", "--airspeed", "120", "--altitude", "15000", "--duration", "1"]) == 1
     assert "trim failed" in capsys.readouterr().err
+
+
+def test_fly_point_mass_in_a_wind(capsys):
+    assert cli.main(["fly", "--model", "point-mass", "--duration", "2", "--wind-east", "20"]) == 0
+    out = capsys.readouterr().out
+    assert "Trimmed point-mass model at 200 m/s, 3000 m" in out and "status: ok" in out
+    assert "east 40.0 m" in out  # 2 s of drift in a 20 m/s wind
+
+
+def test_sideslip_is_for_the_point_mass_model(capsys):
+    assert cli.main(["fly", "--sideslip-deg", "3", "--duration", "1"]) == 2
+    assert "point-mass" in capsys.readouterr().err
