@@ -33,10 +33,8 @@ suggested the opposite; on this machine and JAX 0.10 it does not hold.)
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.custom_derivatives import SymbolicZero
 
 from jaxflight._pytree import pytree_dataclass, static
 
@@ -179,57 +177,13 @@ class Table2D:
 
     def at(self, ca: Cell, cb: Cell) -> jnp.ndarray:
         """Value at precomputed cells ``ca`` (rows) and ``cb`` (columns)."""
-        return _bilinear(self.values, ca.index, cb.index, ca.offset, cb.offset)
-
-
-def _corners(v, i, j, fa, fb):
-    trailing = (1,) * (v.ndim - 2)
-    fa, fb = fa.reshape(fa.shape + trailing), fb.reshape(fb.shape + trailing)
-    return v[i, j], v[i, j + 1], v[i + 1, j], v[i + 1, j + 1], fa, fb
-
-
-@jax.custom_jvp
-def _bilinear(v, i, j, fa, fb):
-    """Bilinear interpolation of ``v`` in cell (i, j) at offsets (fa, fb)."""
-    v00, v01, v10, v11, fa, fb = _corners(v, i, j, fa, fb)
-    low = (1.0 - fb) * v00 + fb * v01
-    high = (1.0 - fb) * v10 + fb * v11
-    return (1.0 - fa) * low + fa * high
-
-
-def _bilinear_jvp(primals, tangents):
-    """Tangents written so that reverse mode needs no scatter.
-
-    With respect to the table values the lookup is linear: the tangent is
-    the table tangent contracted with the one-hot bilinear weights of the
-    four corners, a dense product whose transpose (the gradient reverse mode
-    needs) is again a dense product. The default rule would transpose the
-    corner gathers into scatter-adds, which XLA runs serially on the CPU: in
-    the point-mass model's 100-s table gradient at batch 1,024 they made the
-    gradient about 12 times the forward rollout.
-    """
-    v, i, j, fa, fb = primals
-    dv, _, _, dfa, dfb = tangents
-    v00, v01, v10, v11, fa_t, fb_t = _corners(v, i, j, fa, fb)
-    low = (1.0 - fb_t) * v00 + fb_t * v01
-    high = (1.0 - fb_t) * v10 + fb_t * v11
-    out = (1.0 - fa_t) * low + fa_t * high
-    tangent = jnp.zeros_like(out)
-    if not isinstance(dv, SymbolicZero):
-        n, m = v.shape[:2]
-        wa = jnp.where(jnp.arange(n) == i[..., None], 1.0 - fa[..., None], 0.0) + jnp.where(jnp.arange(n) == i[..., None] + 1, fa[..., None], 0.0)
-        wb = jnp.where(jnp.arange(m) == j[..., None], 1.0 - fb[..., None], 0.0) + jnp.where(jnp.arange(m) == j[..., None] + 1, fb[..., None], 0.0)
-        flat = dv.reshape(n, m, -1)
-        contracted = jnp.einsum("pi,pj,ijk->pk", wa.reshape(-1, n).astype(dv.dtype), wb.reshape(-1, m).astype(dv.dtype), flat)
-        tangent = tangent + contracted.reshape(out.shape)
-    if not isinstance(dfa, SymbolicZero):
-        tangent = tangent + (high - low) * dfa.reshape(fa_t.shape)
-    if not isinstance(dfb, SymbolicZero):
-        tangent = tangent + ((1.0 - fa_t) * (v01 - v00) + fa_t * (v11 - v10)) * dfb.reshape(fb_t.shape)
-    return out, tangent
-
-
-_bilinear.defjvp(_bilinear_jvp, symbolic_zeros=True)
+        v = self.values
+        i, j = ca.index, cb.index
+        trailing = (1,) * (v.ndim - 2)
+        fa, fb = ca.offset.reshape(ca.offset.shape + trailing), cb.offset.reshape(cb.offset.shape + trailing)
+        low = (1.0 - fb) * v[i, j] + fb * v[i, j + 1]
+        high = (1.0 - fb) * v[i + 1, j] + fb * v[i + 1, j + 1]
+        return (1.0 - fa) * low + fa * high
 
 
 def stack(*tables: Table2D) -> Table2D:

@@ -30,6 +30,22 @@ def _finite(text: str) -> float:
     return value
 
 
+def _trimmed(trim_fn, *trim_args, **trim_kwargs):
+    """Trim, or (None, exit code) with the reason printed to stderr."""
+    from jaxflight import Status
+    from jaxflight.status import describe
+
+    try:
+        result = trim_fn(*trim_args, **trim_kwargs)
+    except ValueError as exc:
+        print(f"jaxflight fly: {exc}", file=sys.stderr)
+        return None, 2
+    if int(result.status) != Status.OK:
+        print(f"jaxflight fly: trim failed: {describe(result.status)}", file=sys.stderr)
+        return None, 1
+    return result, 0
+
+
 def _fly_point_mass(args: argparse.Namespace) -> int:
     import jax
     import jax.numpy as jnp
@@ -41,17 +57,12 @@ def _fly_point_mass(args: argparse.Namespace) -> int:
     dtype = jnp.float32 if args.float32 else jnp.float64
     params = pm.default_params(dtype, atmosphere_model=args.atmosphere)
     wind = Wind.constant(north=args.wind_north, east=args.wind_east, down=0.0)
-    try:
-        trimmed = pm.trim(
-            params, args.airspeed, args.altitude, gamma=math.radians(args.gamma_deg),
-            turn_rate=math.radians(args.turn_rate_deg), sideslip=math.radians(args.sideslip_deg), wind=wind,
-        )  # fmt: skip
-    except ValueError as exc:
-        print(f"jaxflight fly: {exc}", file=sys.stderr)
-        return 2
-    if int(trimmed.status) != Status.OK:
-        print(f"jaxflight fly: trim failed: {describe(trimmed.status)}", file=sys.stderr)
-        return 1
+    trimmed, code = _trimmed(
+        pm.trim, params, args.airspeed, args.altitude, gamma=math.radians(args.gamma_deg),
+        turn_rate=math.radians(args.turn_rate_deg), sideslip=math.radians(args.sideslip_deg), wind=wind,
+    )  # fmt: skip
+    if trimmed is None:
+        return code
     s, c = trimmed.state, trimmed.command
     print(f"Trimmed point-mass model at {args.airspeed:g} m/s, {args.altitude:g} m, gamma {args.gamma_deg:g} deg, "
           f"turn rate {args.turn_rate_deg:g} deg/s, sideslip {args.sideslip_deg:g} deg "
@@ -88,17 +99,12 @@ def _fly(args: argparse.Namespace) -> int:
     dtype = jnp.float32 if args.float32 else jnp.float64
     params = f16.default_params(dtype, atmosphere_model=args.atmosphere)
     wind = Wind.constant(north=args.wind_north, east=args.wind_east, down=0.0)
-    try:
-        trimmed = f16.trim(
-            params, args.airspeed, args.altitude, gamma=math.radians(args.gamma_deg),
-            turn_rate=math.radians(args.turn_rate_deg), wind=wind,
-        )  # fmt: skip
-    except ValueError as exc:
-        print(f"jaxflight fly: {exc}", file=sys.stderr)
-        return 2
-    if int(trimmed.status) != Status.OK:
-        print(f"jaxflight fly: trim failed: {describe(trimmed.status)}", file=sys.stderr)
-        return 1
+    trimmed, code = _trimmed(
+        f16.trim, params, args.airspeed, args.altitude, gamma=math.radians(args.gamma_deg),
+        turn_rate=math.radians(args.turn_rate_deg), wind=wind,
+    )  # fmt: skip
+    if trimmed is None:
+        return code
     s, c = trimmed.state, trimmed.controls
     print(f"Trimmed F-16 at {args.airspeed:g} m/s, {args.altitude:g} m, gamma {args.gamma_deg:g} deg, "
           f"turn rate {args.turn_rate_deg:g} deg/s ({int(trimmed.iterations)} Newton iterations, "

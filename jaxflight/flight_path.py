@@ -17,6 +17,7 @@ about y, i.e. body -> Phi_w is E1(alpha, beta) of Eq. (24).
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 from jaxflight._numerics import safe_arcsin, safe_arctan2, safe_norm
@@ -105,3 +106,19 @@ def path_angles(ned_to_body, velocity_ned):
     bank = body_to_wind(alpha, beta) @ ned_to_body @ (rotation_y(gamma) @ rotation_z(psi)).T
     phi = safe_arctan2(bank[1, 2], bank[1, 1])
     return v, gamma, psi, alpha, beta, phi
+
+
+def along_trajectory(params, trajectory, wind, state_cls: type, model: str, one_state) -> object:
+    """``trajectory`` with its states replaced by FlightPaths: ``one_state(params,
+    state, t, wind) -> FlightPath`` mapped over the saved times (one
+    trajectory; ``vmap`` for a batch). Checks the state type and shape."""
+    from jaxflight.wind import check_wind
+
+    wind = check_wind(wind)
+    states = trajectory.state
+    if not isinstance(states, state_cls):
+        raise TypeError(f"trajectory.state must hold {model}.{state_cls.__name__}, got {type(states).__name__}")
+    shape = jnp.shape(jax.tree.leaves(states)[0])
+    if len(shape) != 1:
+        raise ValueError(f"flight_path takes one trajectory (states over time), got states of shape {shape}; use jax.vmap")
+    return trajectory.replace(state=jax.vmap(lambda st, t: one_state(params, st, t, wind))(states, trajectory.time))

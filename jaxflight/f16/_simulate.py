@@ -11,7 +11,7 @@ from jaxflight import engine as _engine
 from jaxflight import integrate
 from jaxflight._validate import schedule_inputs
 from jaxflight.f16._model import Controls, F16Params, State, _air_data, _check, _derivatives, _Rotation, envelope_status
-from jaxflight.flight_path import FlightPath, path_angles
+from jaxflight.flight_path import FlightPath, along_trajectory, path_angles
 from jaxflight.wind import Wind, check_wind
 
 ControlSchedule = Controls | Callable[[jnp.ndarray, State], Controls]
@@ -72,27 +72,20 @@ def flight_path(params: F16Params, trajectory: integrate.Trajectory, wind: Wind 
     ``wind`` must be the one the trajectory was flown in. Works on one
     trajectory; ``vmap`` it over a batch.
     """
-    wind = check_wind(wind)
-    states = trajectory.state
-    if not isinstance(states, State):
-        raise TypeError(f"trajectory.state must hold f16.State, got {type(states).__name__}")
-    if jnp.ndim(states.u) != 1:
-        raise ValueError(f"flight_path takes one trajectory (states over time), got u of shape {jnp.shape(states.u)}; use jax.vmap")
-    return trajectory.replace(state=_flight_path(params, states, trajectory.time, wind))
+    return along_trajectory(params, trajectory, wind, State, "f16", _flight_path_at)
 
 
 @jax.jit
-def _flight_path(params, states, time, wind):
-    def one(state, t):
-        rot = _Rotation(state.phi, state.theta, state.psi)
-        ned_to_body = jnp.stack([jnp.stack(rot.to_body(*e)) for e in jnp.eye(3, dtype=state.u.dtype)], axis=1)
-        velocity = jnp.stack(rot.to_ned(state.u, state.v, state.w))
-        speed, gamma, psi, alpha, beta, phi = path_angles(ned_to_body, velocity)
-        air = _air_data(params, state, rot, wind, t)
-        return FlightPath(
-            V=speed, gamma=gamma, psi=psi, x=state.x, y=state.y, h=state.h, alpha=alpha, beta=beta, phi=phi,
-            thrust=_engine.thrust(params.engine, state.power, state.h, air.mach),
-            airspeed=air.airspeed, alpha_eff=air.alpha, beta_eff=air.beta,
-        )  # fmt: skip
+def _flight_path_at(params, state, t, wind):
+    """The FlightPath of one state at time t (s)."""
+    rot = _Rotation(state.phi, state.theta, state.psi)
+    ned_to_body = jnp.stack([jnp.stack(rot.to_body(*e)) for e in jnp.eye(3, dtype=state.u.dtype)], axis=1)
+    velocity = jnp.stack(rot.to_ned(state.u, state.v, state.w))
+    speed, gamma, psi, alpha, beta, phi = path_angles(ned_to_body, velocity)
+    air = _air_data(params, state, rot, wind, t)
+    return FlightPath(
+        V=speed, gamma=gamma, psi=psi, x=state.x, y=state.y, h=state.h, alpha=alpha, beta=beta, phi=phi,
+        thrust=_engine.thrust(params.engine, state.power, state.h, air.mach),
+        airspeed=air.airspeed, alpha_eff=air.alpha, beta_eff=air.beta,
+    )  # fmt: skip
 
-    return jax.vmap(one)(states, time)

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 
 from jaxflight import integrate
 from jaxflight._validate import schedule_inputs
-from jaxflight.flight_path import FlightPath
+from jaxflight.flight_path import FlightPath, along_trajectory
 from jaxflight.point_mass._model import Command, Params, State, _check, _derivatives, envelope_status
 from jaxflight.wind import Wind, check_wind
 
@@ -72,28 +72,20 @@ def flight_path(params: Params, trajectory: integrate.Trajectory, wind: Wind | N
     alpha_eff, beta_eff and, through Mach, the thrust). Works on one
     trajectory; ``vmap`` it over a batch.
     """
-    wind = check_wind(wind)
-    states = trajectory.state
-    if not isinstance(states, State):
-        raise TypeError(f"trajectory.state must hold point_mass.State, got {type(states).__name__}")
-    if jnp.ndim(states.V) != 1:
-        raise ValueError(f"flight_path takes one trajectory (states over time), got V of shape {jnp.shape(states.V)}; use jax.vmap")
-    return trajectory.replace(state=_flight_path(params, states, trajectory.time, wind))
+    return along_trajectory(params, trajectory, wind, State, "point_mass", _flight_path_at)
 
 
 @jax.jit
-def _flight_path(params, states, time, wind):
-    def one(state, t):
-        # thrust depends on the state only (power, altitude, Mach), not the command
-        zero = jnp.zeros_like(state.V)
-        _, (_, air, thrust) = _derivatives(params, state, Command(zero, zero, zero, zero), wind, t)
-        return FlightPath(
-            V=state.V, gamma=state.gamma, psi=state.psi, x=state.x, y=state.y, h=state.h,
-            alpha=state.alpha, beta=state.beta, phi=state.phi, thrust=thrust,
-            airspeed=air.airspeed, alpha_eff=air.alpha_eff, beta_eff=air.beta_eff,
-        )  # fmt: skip
-
-    return jax.vmap(one)(states, time)
+def _flight_path_at(params, state, t, wind):
+    """The FlightPath of one state at time t (s)."""
+    # thrust depends on the state only (power, altitude, Mach), not the command
+    zero = jnp.zeros_like(state.V)
+    _, (_, air, thrust) = _derivatives(params, state, Command(zero, zero, zero, zero), wind, t)
+    return FlightPath(
+        V=state.V, gamma=state.gamma, psi=state.psi, x=state.x, y=state.y, h=state.h,
+        alpha=state.alpha, beta=state.beta, phi=state.phi, thrust=thrust,
+        airspeed=air.airspeed, alpha_eff=air.alpha_eff, beta_eff=air.beta_eff,
+    )  # fmt: skip
 
 
 def fly(
