@@ -15,9 +15,11 @@ def test_fly_default_prints_a_trimmed_flight(capsys):
 
 
 def test_no_arguments_runs_fly(capsys, monkeypatch):
-    monkeypatch.setattr("sys.argv", ["jaxflight", "--duration", "1", "--float32"])
+    # the same flight as above (compiled once); float32 is covered by tests/test_float32.py
+    # without switching the process-wide x64 flag off under the other tests
+    monkeypatch.setattr("sys.argv", ["jaxflight", "--duration", "2"])
     assert cli.main() == 0
-    assert "Flew 1 s" in capsys.readouterr().out
+    assert "Flew 2 s" in capsys.readouterr().out
 
 
 def test_out_of_envelope_is_a_clear_error(capsys):

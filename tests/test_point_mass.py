@@ -267,7 +267,7 @@ def test_sideslip_turn_rate_comes_from_the_side_force(params):
     beta = math.radians(5.0)
     trim = pm.trim(params, 200.0, 3000.0, bank=0.0, sideslip=beta)
     assert int(trim.status) == Status.OK
-    traj = pm.simulate(params, trim.state, trim.command, duration=30.0, save_every=10)
+    traj = pm.simulate(params, trim.state, trim.command, duration=40.0, save_every=10)  # as the bank turns: one compile
     a_bp, b_bp, _, _, cc = table1_coefficients()
     alpha = float(trim.state.alpha)
     rho, _ = sl_atmosphere(3000.0)
