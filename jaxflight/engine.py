@@ -114,6 +114,12 @@ def power_at(levels: tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray], thrust_comman
     return jnp.clip(power, 0.0, 100.0) if limit else power
 
 
+def throttle_at(levels: tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray], thrust_command: jnp.ndarray) -> jnp.ndarray:
+    """The throttle (0-1) whose steady thrust is ``thrust_command`` (N), from
+    :func:`thrust_levels`: :func:`power_at` through the inverse gearing."""
+    return jnp.clip(throttle_for_power(power_at(levels, thrust_command)), 0.0, 1.0)
+
+
 def thrust(engine: EngineParams, power: jnp.ndarray, altitude: jnp.ndarray, mach: jnp.ndarray) -> jnp.ndarray:
     """Engine thrust (N, along body x through the cg): book's THRUST.
 
@@ -136,4 +142,4 @@ def throttle_for_thrust(engine: EngineParams, thrust_command: jnp.ndarray, altit
     """The throttle setting (0-1) whose steady thrust at ``altitude`` (m) and
     ``mach`` is ``thrust_command`` (N): :func:`power_for_thrust` through the
     inverse gearing. The engine's power lag then acts as for any throttle."""
-    return jnp.clip(throttle_for_power(power_for_thrust(engine, thrust_command, altitude, mach)), 0.0, 1.0)
+    return throttle_at(thrust_levels(engine, altitude, mach), thrust_command)

@@ -251,7 +251,7 @@ def _derivatives(params: Params, state: State, command: Command, wind: Wind, t):
 
     levels = _engine.thrust_levels(params.engine, state.h, air.mach)
     thrust = _engine.thrust_at(levels, state.power)
-    throttle = jnp.clip(_engine.throttle_for_power(_engine.power_at(levels, command.thrust)), 0.0, 1.0)
+    throttle = _engine.throttle_at(levels, command.thrust)
     power_dot = _engine.power_rate(state.power, _engine.commanded_power(throttle))
 
     ca, sa, cb, sb, cf, sf, cg, sg = trig.ca, trig.sa, trig.cb, trig.sb, trig.cf, trig.sf, trig.cg, trig.sg
