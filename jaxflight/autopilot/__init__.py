@@ -1,0 +1,32 @@
+"""Autopilots and closed-loop rollouts of both models (the paper's Sec. III).
+
+The rigid-body F-16 follows angle-of-attack, sideslip and bank commands
+through inner loops (Figs. 3-4); both models share the speed law (Fig. 5)
+and the outer loops of maneuver 3 (altitude hold, lateral position, heading).
+One :class:`Schedule` of commands drives either model:
+
+    gains = autopilot.default_gains()
+    s = autopilot.schedule(10.0, alpha=0.0873, speed=200.0)           # rad, m/s
+    rb = autopilot.fly_rigid_body(f16_params, gains, f16_trim.state, s)
+    pm = autopilot.fly_point_mass(pm_params, gains, pm_trim.state, s)
+    rb.path.alpha, pm.path.alpha                                      # same fields, SI
+"""
+
+from jaxflight.autopilot._closed_loop import (
+    AutopilotState,
+    ClosedLoopResult,
+    ClosedLoopState,
+    Commands,
+    fly_point_mass,
+    fly_rigid_body,
+    rigid_body_autopilot_state,
+    zero_autopilot_state,
+)
+from jaxflight.autopilot._gains import GAIN_NAMES, Gains, default_gains, gains_metadata, load_gains, save_gains
+from jaxflight.autopilot._schedule import SCHEDULE_FIELDS, Schedule, replace_channels, schedule
+
+__all__ = [
+    "AutopilotState", "ClosedLoopResult", "ClosedLoopState", "Commands", "GAIN_NAMES", "Gains", "SCHEDULE_FIELDS",
+    "Schedule", "default_gains", "fly_point_mass", "fly_rigid_body", "gains_metadata", "load_gains",
+    "replace_channels", "rigid_body_autopilot_state", "save_gains", "schedule", "zero_autopilot_state",
+]  # fmt: skip

@@ -1,0 +1,312 @@
+"""The autopilots (the paper's Figs. 3-5 and the outer loops of maneuver 3)
+and closed-loop rollouts of both models from one :class:`Schedule`.
+
+The laws are continuous-time and evaluated inside every RK4 stage, with the
+autopilot's integrators and filters as extra state (``ClosedLoopState``).
+The rigid body's inner loops turn alpha, beta and bank commands into
+elevator, aileron and rudder commands, which its actuators then follow; the
+point-mass model takes the alpha, beta and bank commands directly (its
+first-order lags stand for the rigid body's closed inner loops). Both models
+have the same speed law (Fig. 5) and the same outer loops:
+
+    T_c     = T_st + T_bias + k_T (V_c - V),  T_st = drag, T_bias = m g sin(gamma)
+    alpha_c += k_h (h_c - h)(k4 s + 1)/(k5 s + 1) + k_h_i int (h_c - h)
+    beta_c  += k_r3 (y_c - y)
+    phi_c    = clip(k_psi (psi_c - psi) + k_psi_i int (psi_c - psi), +-max_bank)
+
+The measured alpha, beta and bank angle of the rigid body are the point-mass
+model's state angles: of the body against the *inertial* velocity, and the
+bank of the inertial wind axes (:func:`jaxflight.flight_path.path_angles`);
+in calm air they are the aerodynamic angles and the usual bank angle. So
+both models are asked to hold the same quantities in a wind too.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+
+from jaxflight import engine as _engine
+from jaxflight import integrate
+from jaxflight._pytree import pytree_dataclass
+from jaxflight.autopilot._gains import Gains
+from jaxflight.autopilot._schedule import Schedule
+from jaxflight.f16 import _model as _f16
+from jaxflight.flight_path import FlightPath, path_angles
+from jaxflight.point_mass import _model as _pm
+from jaxflight.point_mass._simulate import _flight_path_at as _pm_flight_path_at
+from jaxflight.f16._simulate import _flight_path_at as _f16_flight_path_at
+from jaxflight.wind import Wind, check_wind
+
+
+@pytree_dataclass
+class AutopilotState:
+    """The autopilot's integrators and filters (SI).
+
+    Attributes:
+        alpha_int: integral of the alpha error (rad s); rigid body only.
+        phi_int: integral of the bank error (rad s); rigid body only.
+        beta_int: integral of the sideslip error (rad s); rigid body only.
+        yaw_filter: the washout filter's low-passed yaw rate (rad/s); rigid body only.
+        altitude_filter: the altitude lead-lag's state (m).
+        altitude_int: integral of the altitude error (m s).
+        heading_int: integral of the heading error (rad s).
+    """
+
+    alpha_int: jnp.ndarray
+    phi_int: jnp.ndarray
+    beta_int: jnp.ndarray
+    yaw_filter: jnp.ndarray
+    altitude_filter: jnp.ndarray
+    altitude_int: jnp.ndarray
+    heading_int: jnp.ndarray
+
+
+@pytree_dataclass
+class ClosedLoopState:
+    """An aircraft's state (``f16.State`` or ``point_mass.State``) and its autopilot's."""
+
+    aircraft: object
+    autopilot: AutopilotState
+
+
+@pytree_dataclass
+class Commands:
+    """What the autopilot asked for at one instant (SI).
+
+    Attributes:
+        alpha, beta, phi: the commands after the outer loops (rad), the
+            point-mass model's inputs and the rigid body's inner-loop setpoints.
+        thrust: thrust command (N), after the speed law.
+        throttle: the throttle (0-1) whose steady thrust is ``thrust``.
+        elevator, aileron, rudder: surface commands (rad); NaN for the point-mass model.
+    """
+
+    alpha: jnp.ndarray
+    beta: jnp.ndarray
+    phi: jnp.ndarray
+    thrust: jnp.ndarray
+    throttle: jnp.ndarray
+    elevator: jnp.ndarray
+    aileron: jnp.ndarray
+    rudder: jnp.ndarray
+
+
+@pytree_dataclass
+class ClosedLoopResult:
+    """A closed-loop rollout (one aircraft; batched by ``vmap``).
+
+    Attributes:
+        trajectory: the :class:`~jaxflight.Trajectory` of ``ClosedLoopState``
+            (status, status_time, time in s).
+        path: the :class:`~jaxflight.FlightPath` at the saved times (the
+            quantities both models share, in SI).
+        commands: :class:`Commands` at the saved times.
+    """
+
+    trajectory: integrate.Trajectory
+    path: FlightPath
+    commands: Commands
+
+    @property
+    def time(self):
+        return self.trajectory.time
+
+    @property
+    def status(self):
+        return self.trajectory.status
+
+
+def zero_autopilot_state(dtype) -> AutopilotState:
+    z = jnp.zeros((), dtype)
+    return AutopilotState(z, z, z, z, z, z, z)
+
+
+def rigid_body_autopilot_state(gains: Gains, controls) -> AutopilotState:
+    """Integrator values that make the inner loops start at ``controls``
+    (``f16.Controls``, e.g. a trim's) with zero errors and rates."""
+    dtype = jnp.result_type(controls.elevator)
+    z = zero_autopilot_state(dtype)
+    return z.replace(
+        alpha_int=-controls.elevator / gains.k_alpha_i,
+        phi_int=-controls.aileron / gains.k_phi_i,
+        beta_int=(controls.rudder - gains.k_ari * controls.aileron) / gains.k_beta_i,
+    )
+
+
+def _wrap(angle):
+    return jnp.arctan2(jnp.sin(angle), jnp.cos(angle))
+
+
+def _outer(gains: Gains, s: Schedule, ap: AutopilotState, v, gamma, psi, h, y, drag, mass, g):
+    """Outer loops and the speed law: (alpha_c, beta_c, phi_c, T_c) and the
+    derivatives of the outer loops' states."""
+    e_psi = _wrap(s.heading - psi)
+    unlimited = gains.k_psi * e_psi + gains.k_psi_i * ap.heading_int
+    bank = jnp.clip(unlimited, -gains.max_bank, gains.max_bank)
+    phi_c = s.phi + s.heading_hold * (bank - s.phi)
+    e_h = s.altitude - h
+    ratio = gains.lead / gains.lag
+    lead_lag = ratio * e_h + (1.0 - ratio) * ap.altitude_filter
+    alpha_c = s.alpha + s.altitude_hold * (gains.k_h * lead_lag + gains.k_h_i * ap.altitude_int)
+    beta_c = s.beta + s.track_hold * gains.lateral * (s.track - y)
+    law = drag + mass * g * jnp.sin(gamma) + gains.k_speed * (s.speed - v)
+    thrust_c = s.thrust + s.speed_hold * (law - s.thrust)
+    # conditional integration: the heading integral stops while the bank command is limited
+    heading_rate = jnp.where(jnp.abs(unlimited) < gains.max_bank, s.heading_hold * e_psi, 0.0)
+    rates = dict(altitude_filter=(e_h - ap.altitude_filter) / gains.lag, altitude_int=s.altitude_hold * e_h, heading_int=heading_rate)
+    return (alpha_c, beta_c, phi_c, thrust_c), rates
+
+
+def _rigid_body_angles(state):
+    rot = _f16._Rotation(state.phi, state.theta, state.psi)
+    ned_to_body = jnp.stack([jnp.stack(rot.to_body(*e)) for e in jnp.eye(3, dtype=state.u.dtype)], axis=1)
+    velocity = jnp.stack(rot.to_ned(state.u, state.v, state.w))
+    return path_angles(ned_to_body, velocity)
+
+
+def _rigid_body_loop(params, gains: Gains, cl: ClosedLoopState, s: Schedule, wind: Wind, t):
+    x, ap = cl.aircraft, cl.autopilot
+    v, gamma, psi, alpha, beta, phi = _rigid_body_angles(x)
+    # the drag along the inertial velocity needs the aerodynamic force, which
+    # the derivative computes; the surfaces do not depend on it, so the thrust
+    # command is formed afterwards and only the power rate is replaced.
+    (alpha_c, beta_c, phi_c, _), _ = _outer(gains, s, ap, v, gamma, psi, x.h, x.y, 0.0, params.mass, params.g)
+    e_a, e_f, e_b = alpha_c - alpha, phi_c - phi, beta_c - beta
+    r_wo = x.r - ap.yaw_filter
+    elevator = -(gains.k_alpha * e_a + gains.k_alpha_i * ap.alpha_int) + gains.k_q * x.q
+    aileron = -(gains.k_phi * e_f + gains.k_phi_i * ap.phi_int) + gains.k_p * x.p
+    rudder = gains.k_beta * e_b + gains.k_beta_i * ap.beta_int + gains.k_r * r_wo + gains.k_ari * aileron
+    dx, (rot, air, _, force, _, _) = _f16._derivatives(
+        params, x, _f16.Controls(jnp.zeros_like(elevator), elevator, aileron, rudder), wind, t
+    )
+    drag = -(force[0] * x.u + force[1] * x.v + force[2] * x.w) / v
+    (_, _, _, thrust_c), outer_rates = _outer(gains, s, ap, v, gamma, psi, x.h, x.y, drag, params.mass, params.g)
+    levels = _engine.thrust_levels(params.engine, x.h, air.mach)
+    throttle = _engine.throttle_at(levels, thrust_c)
+    dx = dx.replace(power=_engine.power_rate(x.power, _engine.commanded_power(throttle)))
+    dap = AutopilotState(
+        alpha_int=e_a, phi_int=e_f, beta_int=e_b, yaw_filter=(x.r - ap.yaw_filter) / gains.washout, **outer_rates
+    )
+    commands = Commands(alpha_c, beta_c, phi_c, thrust_c, throttle, elevator, aileron, rudder)
+    return ClosedLoopState(dx, dap), commands
+
+
+def _point_mass_loop(params, gains: Gains, cl: ClosedLoopState, s: Schedule, wind: Wind, t):
+    x, ap = cl.aircraft, cl.autopilot
+    zero = jnp.zeros_like(x.V)
+    # the aerodynamic forces depend on the state only: one derivative call
+    # with a placeholder thrust, then the power rate for the real command
+    (alpha_c, beta_c, phi_c, _), _ = _outer(gains, s, ap, x.V, x.gamma, x.psi, x.h, x.y, 0.0, params.mass, params.g)
+    dx, (_, air, _) = _pm._derivatives(params, x, _pm.Command(alpha_c, beta_c, phi_c, zero), wind, t)
+    (_, _, _, thrust_c), outer_rates = _outer(gains, s, ap, x.V, x.gamma, x.psi, x.h, x.y, air.drag_prime, params.mass, params.g)
+    levels = _engine.thrust_levels(params.engine, x.h, air.mach)
+    throttle = _engine.throttle_at(levels, thrust_c)
+    dx = dx.replace(power=_engine.power_rate(x.power, _engine.commanded_power(throttle)))
+    dap = AutopilotState(alpha_int=zero, phi_int=zero, beta_int=zero, yaw_filter=zero, **outer_rates)
+    nan = jnp.full_like(zero, jnp.nan)
+    return ClosedLoopState(dx, dap), Commands(alpha_c, beta_c, phi_c, thrust_c, throttle, nan, nan, nan)
+
+
+_MODELS = {
+    "rigid_body": (_rigid_body_loop, _f16.envelope_status, _f16_flight_path_at),
+    "point_mass": (_point_mass_loop, _pm.envelope_status, _pm_flight_path_at),
+}
+
+
+@functools.partial(jax.jit, static_argnames=("model", "dt", "save_every", "checkpoint", "check_envelope"))
+def _run(params, gains, initial, sched, wind, *, model, dt, save_every, checkpoint, check_envelope):
+    loop, envelope, flight_path_at = _MODELS[model]
+    n = sched.alpha.shape[0]
+
+    def field(t, y, s):
+        return loop(params, gains, y, s, wind, t)[0]
+
+    def check(t, y):
+        return envelope(params, y.aircraft, wind, t)
+
+    traj = integrate.rollout(
+        field, initial, sched, dt=dt, n_steps=n, check=check if check_envelope else None, save_every=save_every,
+        checkpoint=checkpoint,
+    )  # fmt: skip
+    index = jnp.minimum(jnp.arange(traj.time.shape[0]) * save_every, n - 1)
+    s_saved = jax.tree.map(lambda a: a[index], sched)
+    commands = jax.vmap(lambda y, s, t: loop(params, gains, y, s, wind, t)[1])(traj.state, s_saved, traj.time)
+    path = jax.vmap(lambda y, t: flight_path_at(params, y.aircraft, t, wind))(traj.state, traj.time)
+    return ClosedLoopResult(trajectory=traj, path=path, commands=commands)
+
+
+def _prepare(gains, sched, wind, dt, dtype):
+    if not isinstance(gains, Gains):
+        raise TypeError(f"gains must be jaxflight.autopilot.Gains (from autopilot.default_gains()), got {type(gains).__name__}")
+    if not isinstance(sched, Schedule):
+        raise TypeError(f"schedule must be jaxflight.autopilot.Schedule (from autopilot.schedule(...)), got {type(sched).__name__}")
+    shapes = {jnp.shape(leaf) for leaf in jax.tree.leaves(sched)}
+    if len(shapes) != 1 or len(next(iter(shapes))) != 1:
+        raise ValueError(f"schedule fields must all have shape (n_steps,) for one aircraft (vmap for a batch), got shapes {shapes}")
+    gains.check()
+    dt = float(dt)
+    if not (dt > 0.0):
+        raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+    cast = lambda tree: jax.tree.map(lambda a: jnp.asarray(a, dtype), tree)  # noqa: E731
+    return cast(gains), cast(sched), check_wind(wind), dt
+
+
+def fly_rigid_body(
+    params, gains: Gains, initial, schedule: Schedule, *, autopilot=None, wind: Wind | None = None, dt: float = 0.01,
+    save_every: int = 1, checkpoint: int | str | None = "auto", check_envelope: bool = True,
+) -> ClosedLoopResult:  # fmt: skip
+    """Fly the F-16 under its autopilots along ``schedule`` (one aircraft; ``vmap`` for many).
+
+    Args:
+        params: ``f16.F16Params``.
+        gains: :class:`Gains` (:func:`default_gains`).
+        initial: ``f16.State`` at t = 0 (e.g. a trim's).
+        schedule: the commands, one per step of ``dt``; its length sets the
+            rollout's.
+        autopilot: the autopilot's initial :class:`AutopilotState`; default
+            zero errors and the integrators holding the initial state's
+            surface positions (its actuator states), as after a trim.
+        wind: a :class:`~jaxflight.Wind` (default calm).
+        dt: RK4 step (s); the paper's inner loops need dt <= 0.02 s.
+        save_every, checkpoint, check_envelope: as in :func:`jaxflight.f16.simulate`.
+
+    Returns:
+        :class:`ClosedLoopResult` (trajectory, FlightPath, commands at the saved times).
+    """
+    from jaxflight import f16
+
+    if not isinstance(initial, f16.State):
+        raise TypeError(f"initial must be jaxflight.f16.State, got {type(initial).__name__}")
+    dtype = jnp.result_type(initial.u)
+    gains, schedule, wind, dt = _prepare(gains, schedule, wind, dt, dtype)
+    _f16._check(params, initial, f16.Controls(*(jnp.zeros((), dtype),) * 4))
+    if autopilot is None:
+        autopilot = rigid_body_autopilot_state(gains, f16.Controls(initial.power * 0.0, initial.elevator, initial.aileron, initial.rudder))
+    return _run(params, gains, ClosedLoopState(initial, autopilot), schedule, wind, model="rigid_body", dt=dt,
+                save_every=save_every, checkpoint=checkpoint, check_envelope=check_envelope)  # fmt: skip
+
+
+def fly_point_mass(
+    params, gains: Gains, initial, schedule: Schedule, *, autopilot=None, wind: Wind | None = None, dt: float = 0.01,
+    save_every: int = 1, checkpoint: int | str | None = "auto", check_envelope: bool = True,
+) -> ClosedLoopResult:  # fmt: skip
+    """Fly the point-mass model under the speed law and outer loops along ``schedule``.
+
+    Same arguments as :func:`fly_rigid_body`, with ``params`` a
+    ``point_mass.Params`` and ``initial`` a ``point_mass.State``; the alpha,
+    beta and bank commands (after the outer loops) are the model's inputs.
+    """
+    from jaxflight import point_mass as pm
+
+    if not isinstance(initial, pm.State):
+        raise TypeError(f"initial must be jaxflight.point_mass.State, got {type(initial).__name__}")
+    dtype = jnp.result_type(initial.V)
+    gains, schedule, wind, dt = _prepare(gains, schedule, wind, dt, dtype)
+    _pm._check(params, initial, pm.Command(*(jnp.zeros((), dtype),) * 4))
+    if autopilot is None:
+        autopilot = zero_autopilot_state(dtype)
+    return _run(params, gains, ClosedLoopState(initial, autopilot), schedule, wind, model="point_mass", dt=dt,
+                save_every=save_every, checkpoint=checkpoint, check_envelope=check_envelope)  # fmt: skip
