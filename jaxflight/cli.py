@@ -128,6 +128,45 @@ def _fly(args: argparse.Namespace) -> int:
     return 0 if int(traj.status) == Status.OK else 1
 
 
+def _reproduce(args: argparse.Namespace) -> int:
+    from jaxflight.study import reproduce
+
+    only = tuple(name.strip() for item in (args.only or []) for name in item.split(",") if name.strip()) or None
+    start = time.perf_counter()
+    metrics = reproduce(args.out, only=only, dt=args.dt, float32=args.float32, progress=not args.quiet)
+    checks = metrics["checks"]
+    short = [c for c in checks if not c["holds"]]
+    print(f"Wrote {args.out}/report.md, metrics.json and the figures in {time.perf_counter() - start:.0f} s; "
+          f"{len(checks) - len(short)} of {len(checks)} checks hold.")  # fmt: skip
+    for c in short:
+        print(f"  falls short: {c['what']} (measured {c['value']:.3g})")
+    return 0
+
+
+def _tune_autopilot(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from jaxflight.autopilot._tune import tune_and_save
+
+    out = Path(args.out)
+    if not out.parent.is_dir():
+        print(f"jaxflight tune-autopilot: the folder of {out} does not exist", file=sys.stderr)
+        return 2
+    from tqdm import tqdm
+
+    bar = tqdm(total=args.iterations, desc="tuning the inner loops", unit="step", disable=args.quiet)
+
+    def progress(i, cost):
+        bar.update(1)
+        bar.set_postfix(cost=f"{cost:.5f}")
+
+    record = tune_and_save(out, iterations=args.iterations, learning_rate=args.learning_rate, progress=progress)
+    bar.close()
+    print(f"Wrote {out}: cost {record['cost_initial']:.5f} -> {record['cost_final']:.5f} in {record['iterations']} Adam steps "
+          f"({record['seconds']:.0f} s). Load with jaxflight.autopilot.load_gains({str(out)!r}).")  # fmt: skip
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="jaxflight", description="Differentiable, batched flight simulation in JAX.")
     sub = parser.add_subparsers(dest="command")
@@ -145,6 +184,24 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--atmosphere", choices=("stevens_lewis", "isa1976"), default="stevens_lewis")
     fly.add_argument("--float32", action="store_true", help="compute in float32 (default float64)")
     fly.set_defaults(run=_fly)
+
+    from jaxflight.study import EXPERIMENTS
+
+    rep = sub.add_parser("reproduce", help="the paper's comparison study: both models, every experiment, figures and a report")
+    rep.add_argument("--out", default="jaxflight-results", help="output folder (default ./jaxflight-results)")
+    rep.add_argument("--only", action="append", metavar="NAME",
+                     help=f"run only these experiments (repeat or comma-separate): {', '.join(EXPERIMENTS)}")  # fmt: skip
+    rep.add_argument("--dt", type=_positive(float), default=0.01, help="RK4 step, s (default 0.01; a step too large for stability is refused)")
+    rep.add_argument("--float32", action="store_true", help="compute in float32 (default float64)")
+    rep.add_argument("--quiet", action="store_true", help="no progress bar")
+    rep.set_defaults(run=_reproduce)
+
+    tune = sub.add_parser("tune-autopilot", help="re-tune the rigid body's inner-loop gains by gradient descent (optax)")
+    tune.add_argument("--out", default="autopilot_gains.json", help="gains file to write (default ./autopilot_gains.json)")
+    tune.add_argument("--iterations", type=_positive(int), default=40, help="Adam steps (default 40)")
+    tune.add_argument("--learning-rate", type=_positive(float), default=0.08, help="Adam step size on log-gains (default 0.08)")
+    tune.add_argument("--quiet", action="store_true", help="no progress bar")
+    tune.set_defaults(run=_tune_autopilot)
     return parser
 
 
@@ -159,6 +216,9 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"jaxflight {args.command}: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"jaxflight {args.command}: interrupted; nothing was left half-written", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -143,7 +143,8 @@ def _wrap(angle):
 def _outer(gains: Gains, s: Schedule, ap: AutopilotState, v, gamma, psi, h, y, drag, mass, g):
     """Outer loops and the speed law: (alpha_c, beta_c, phi_c, T_c) and the
     derivatives of the outer loops' states."""
-    e_psi = _wrap(s.heading - psi)
+    steer = jnp.clip(gains.k_steer * (s.track - y), -gains.max_intercept, gains.max_intercept)
+    e_psi = _wrap(s.heading + s.track_steer * steer - psi)
     unlimited = gains.k_psi * e_psi + gains.k_psi_i * ap.heading_int
     bank = jnp.clip(unlimited, -gains.max_bank, gains.max_bank)
     phi_c = s.phi + s.heading_hold * (bank - s.phi)

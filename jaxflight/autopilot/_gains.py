@@ -61,6 +61,9 @@ class Gains:
         k_psi: rad of bank command per rad of heading error (the heading loop).
         k_psi_i: rad of bank command per rad s of integrated heading error (1/s).
         max_bank: the heading loop's bank command limit (rad).
+        k_steer: rad of heading command per m of lateral error (y_c - y),
+            where ``track_steer`` is set (a centreline-following law).
+        max_intercept: limit of that heading correction (rad).
     """
 
     k_alpha: jnp.ndarray
@@ -83,6 +86,8 @@ class Gains:
     k_psi: jnp.ndarray
     k_psi_i: jnp.ndarray
     max_bank: jnp.ndarray
+    k_steer: jnp.ndarray
+    max_intercept: jnp.ndarray
 
     def astype(self, dtype) -> "Gains":
         return Gains(**{n: jnp.asarray(getattr(self, n), dtype) for n in field_names(self)})
@@ -96,7 +101,7 @@ class Gains:
                 return
             if not math.isfinite(value):
                 raise ValueError(f"autopilot gain {name} is {value!r}; every gain must be finite")
-        for name in ("washout", "lag", "max_bank"):
+        for name in ("washout", "lag", "max_bank", "max_intercept"):
             if float(getattr(self, name)) <= 0.0:
                 raise ValueError(f"autopilot gain {name} must be positive (a time constant or limit), got {float(getattr(self, name))!r}")
 

@@ -34,6 +34,8 @@ class Schedule:
         heading_hold: 1 = the bank command comes from the heading loop.
         track: lateral position command y_c (m, east).
         track_hold: 1 adds k_r3 (y_c - y) to the sideslip command.
+        track_steer: 1 adds k_steer (y_c - y) to the heading command (steering
+            back to a line y = y_c, e.g. a runway centreline, along heading 0).
     """
 
     alpha: jnp.ndarray
@@ -48,6 +50,7 @@ class Schedule:
     heading_hold: jnp.ndarray
     track: jnp.ndarray
     track_hold: jnp.ndarray
+    track_steer: jnp.ndarray
 
     @property
     def n_steps(self) -> int:
@@ -56,9 +59,9 @@ class Schedule:
 
 SCHEDULE_FIELDS = (
     "alpha", "beta", "phi", "speed", "thrust", "speed_hold", "altitude", "altitude_hold", "heading",
-    "heading_hold", "track", "track_hold",
+    "heading_hold", "track", "track_hold", "track_steer",
 )  # fmt: skip
-_DEFAULTS = {"speed_hold": 1.0, "altitude_hold": 0.0, "heading_hold": 0.0, "track_hold": 0.0, "thrust": 0.0,
+_DEFAULTS = {"speed_hold": 1.0, "altitude_hold": 0.0, "heading_hold": 0.0, "track_hold": 0.0, "track_steer": 0.0, "thrust": 0.0,
              "heading": 0.0, "track": 0.0, "beta": 0.0, "phi": 0.0}  # fmt: skip
 
 
@@ -113,7 +116,7 @@ def schedule(duration: float, dt: float = 0.01, **channels: Any) -> Schedule:
             else:
                 raise ValueError(f"schedule: the {required} channel is required here")
     arrays = {name: _channel(name, values[name], n, float(dt)) for name in SCHEDULE_FIELDS}
-    for name in ("speed_hold", "altitude_hold", "heading_hold", "track_hold"):
+    for name in ("speed_hold", "altitude_hold", "heading_hold", "track_hold", "track_steer"):
         if np.any((arrays[name] < 0.0) | (arrays[name] > 1.0)):
             raise ValueError(f"schedule {name} is a weight in [0, 1] (1 closes the loop), got values outside it")
     speed = arrays["speed"][arrays["speed_hold"] > 0]

@@ -145,6 +145,9 @@ def tune_and_save(path, iterations: int = 60, learning_rate: float = 0.05, dt: f
     initial_cost = float(cost(gains0))
     gains, history = tune(cost, gains0, iterations=iterations, learning_rate=learning_rate, callback=progress)
     final_cost = float(cost(gains))
+    from jaxflight.study._experiments import setup, stability_limit
+
+    limit, fastest = stability_limit(setup(dt, gains=gains))
     record = dict(
         note="inner loops tuned by jaxflight tune-autopilot (Adam on log-gains through the closed loop)",
         condition={"altitude_m": 3000.0, "airspeed_m_s": 200.0}, tau_s=tau, dt_s=dt, iterations=len(history),
@@ -152,6 +155,8 @@ def tune_and_save(path, iterations: int = 60, learning_rate: float = 0.05, dt: f
         cost_terms="mean squared (rigid body - first-order lag)/step over alpha, bank, sideslip steps of Figs. 6-8; "
         f"cross-coupling weight {COUPLING_WEIGHT}; surface weight {SURFACE_WEIGHT}",
         seconds=round(time.perf_counter() - start, 1), jaxflight_version=__version__,
+        rk4_stability={"limit_s": limit, "fastest_mode_per_s": [fastest.real, fastest.imag],
+                       "how": "closed loops of both models linearised at the trim (jax.jacfwd), RK4 stability region"},
     )  # fmt: skip
     save_gains(path, gains, **record)
     return record

@@ -1,0 +1,425 @@
+"""The paper's experiments (Secs. III-IV, Figs. 2-33), flown by both models.
+
+All at h = 3000 m and V = 200 m/s, the condition of the paper's Table 1.
+Each model starts from its own trim (straight and level flight; they differ
+slightly: the rigid body needs alpha = 1.36 deg, the point-mass model with
+Table 1 1.52 deg and 0.96 deg of bank against Table 1's side force at
+beta = 0). The paper does not give the command histories of maneuvers 1 and
+2, nor the crosswind of the landing approach; the ones chosen here are in
+``EXPERIMENTS`` and in the report.
+
+Maneuvers follow the paper's order of work: the commands are first obtained
+with the point-mass model, then applied to the rigid body. Where outer loops
+are closed (maneuver 3, the approaches) the heading loop runs on the
+point-mass model and its bank command is given to both; the rigid body's
+lateral-position loop k_r3 (y_c - y) takes the point-mass model's track as
+y_c; each model holds its own altitude.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxflight import Wind, engine, f16
+from jaxflight import point_mass as pm
+from jaxflight.autopilot import (
+    Gains,
+    fly_point_mass,
+    fly_rigid_body,
+    rigid_body_autopilot_state,
+    schedule,
+    zero_autopilot_state,
+)
+
+ALTITUDE = 3000.0
+"""m, the paper's flight condition."""
+AIRSPEED = 200.0
+"""m/s."""
+STEP_DURATION = 12.0
+"""s: length of the step-response runs (step at STEP_TIME)."""
+STEP_TIME = 1.0
+MANEUVER_DURATION = 65.0
+"""s: maneuver 3's length (Eq. 39); all maneuvers use it."""
+CROSSWIND = 10.0
+"""m/s, from the east (blowing towards west) in the landing approaches."""
+GLIDE_SLOPE_DEG = 3.0
+APPROACH_START = 5.0
+"""s: the descent and (wing-low) the decrab begin."""
+STABILITY_MARGIN = 0.75
+"""The largest dt accepted is this fraction of the RK4 stability limit of the
+closed loops linearised at trim (:func:`stability_limit`): the maneuvers
+fly away from trim, where the fastest modes are a little faster."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Experiment:
+    """One of the paper's experiments."""
+
+    name: str
+    kind: str  # "engine", "step" or "maneuver"
+    title: str
+    paper_figures: str
+    description: str
+
+
+EXPERIMENTS: dict[str, Experiment] = {
+    e.name: e
+    for e in (
+        Experiment("engine", "engine", "Engine step response", "Fig. 2",
+                   "throttle step from the trim setting to 1.0 at t = 1 s; commanded power and power state (F100 lag)"),
+        Experiment("alpha", "step", "Step response to alpha_c = 0.0873 rad", "Fig. 6",
+                   "alpha command from trim to 0.0873 rad (5 deg) at t = 1 s; speed law holding 200 m/s"),
+        Experiment("phi", "step", "Step response to phi_c = 1.0472 rad", "Fig. 7",
+                   "bank command from trim to 1.0472 rad (60 deg) at t = 1 s; alpha at trim, beta 0"),
+        Experiment("beta", "step", "Step response to beta_c = 0.1309 rad", "Fig. 8",
+                   "sideslip command from 0 to 0.1309 rad (7.5 deg) at t = 1 s; bank at trim"),
+        Experiment("speed", "step", "Step response to V_c = 220 m/s", "Fig. 9",
+                   "speed command from 200 to 220 m/s at t = 1 s (speed law of Fig. 5)"),
+        Experiment("thrust", "step", "Step response to T_c = 40,000 N", "Fig. 10",
+                   "thrust command from trim to 40,000 N at t = 1 s (speed law off)"),
+        Experiment("maneuver_1", "maneuver", "Maneuver 1: bank-angle turns", "Figs. 11-16",
+                   "alpha 2.5 deg, beta 0, V 200 m/s; bank command 0, then -45 deg (left) at 2 s, +45 deg (right) at "
+                   "22 s, -45 deg at 42 s (at 45 deg of bank, alpha 2.5 deg holds about 1.4 g: nearly level turns)"),
+        Experiment("maneuver_2", "maneuver", "Maneuver 2: sideslip turns", "Figs. 17-22",
+                   "alpha 1.25 deg, bank 0, V 200 m/s; sideslip command 0, -5 deg (right turn) at 5 s, +5 deg (left) at "
+                   "25 s, 0 at 45 s"),
+        Experiment("maneuver_3", "maneuver", "Maneuver 3: heading change with altitude hold", "Figs. 23-29",
+                   "heading command 0, 30, 0 deg at t = 0, 5, 40 s (Eq. 39); altitude hold at 3000 m from alpha = 0; "
+                   "heading loop on the point-mass model, its bank command to both; rigid body's lateral position "
+                   "loop on the point-mass track"),
+        Experiment("crab", "maneuver", "Landing approach by crab flight", "Figs. 30, 32-33",
+                   f"{CROSSWIND:g} m/s crosswind from the east, runway heading north; from t = {APPROACH_START:g} s a "
+                   f"{GLIDE_SLOPE_DEG:g} deg descent (altitude loop); sideslip against the air 0 (nose into the relative "
+                   "wind), course held along the runway"),
+        Experiment("wing_low", "maneuver", "Landing approach by wing-low flight", "Figs. 31-33",
+                   f"as the crab approach, but from t = {APPROACH_START:g} s the body is aligned with the runway "
+                   "(beta against the ground track 0), the crosswind balanced by sideslip and bank"),
+    )
+}  # fmt: skip
+STEPS = tuple(n for n, e in EXPERIMENTS.items() if e.kind == "step")
+MANEUVERS = tuple(n for n, e in EXPERIMENTS.items() if e.kind == "maneuver")
+
+
+@dataclasses.dataclass
+class Setup:
+    """Both models, their gains and trims, at one precision."""
+
+    rb_params: f16.F16Params
+    pm_params: pm.Params
+    gains: Gains
+    rb_trim: f16.TrimResult
+    pm_trim: pm.TrimResult
+    dtype: object
+    dt: float
+
+    @property
+    def rb_alpha(self) -> float:
+        return float(f16.air_data(self.rb_params, self.rb_trim.state).alpha)
+
+    @property
+    def rb_thrust(self) -> float:
+        return float(f16.outputs(self.rb_params, self.rb_trim.state, self.rb_trim.controls).thrust)
+
+
+def rk4_stable(eigenvalues: np.ndarray, dt: float) -> bool:
+    """Whether RK4 at step ``dt`` (s) damps every mode with these eigenvalues
+    (1/s) that decays (Re < 0): |1 + z + z^2/2 + z^3/6 + z^4/24| <= 1, z = lambda dt."""
+    z = np.asarray(eigenvalues)[np.real(eigenvalues) < -1e-3] * dt
+    return bool(np.all(np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24) <= 1.0 + 1e-12))
+
+
+def stability_limit(s: "Setup") -> tuple[float, complex]:
+    """The largest RK4 step (s) stable for both closed loops linearised at
+    trim (Jacobian by ``jax.jacfwd``), and the fastest eigenvalue (1/s)."""
+    from jax.flatten_util import ravel_pytree
+
+    from jaxflight.autopilot import _closed_loop as cl
+
+    sched = jax.tree.map(lambda a: a[0], schedule(1.0, 0.01, alpha=s.rb_alpha, speed=AIRSPEED))
+    sched = jax.tree.map(lambda a: jnp.asarray(a, jnp.float64), sched)
+    gains = s.gains.astype(jnp.float64)
+    eigs = []
+    for loop, x, params in (
+        (cl._rigid_body_loop, s.rb_trim.state, f16.default_params()),
+        (cl._point_mass_loop, s.pm_trim.state, pm.default_params()),
+    ):
+        x = jax.tree.map(lambda a: jnp.asarray(a, jnp.float64), x)
+        start = cl.ClosedLoopState(x, cl.zero_autopilot_state(jnp.float64))
+        flat, unravel = ravel_pytree(start)
+        field = lambda v: ravel_pytree(loop(params, gains, unravel(v), sched, Wind.calm(), 0.0)[0])[0]  # noqa: E731, B023
+        eigs.append(np.linalg.eigvals(np.asarray(jax.jit(jax.jacfwd(field))(flat))))
+    eigs = np.concatenate(eigs)
+    fastest = complex(eigs[np.argmax(np.abs(eigs))])
+    lo, hi = 0.0, 1.0
+    for _ in range(40):  # bisection on the (connected, for these modes) stable interval
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if rk4_stable(eigs, mid) else (lo, mid)
+    return lo, fastest
+
+
+def check_dt_stable(dt: float, s: "Setup | None" = None) -> None:
+    """``ValueError`` if ``dt`` (s) would make the closed-loop integration unstable.
+
+    Without a :class:`Setup` the shipped gains' stored :func:`stability_limit`
+    is used (``jaxflight/data/autopilot_gains.json``); with one, it is
+    computed for its gains (about 20 s of compilation)."""
+    if s is None:
+        from jaxflight.autopilot import gains_metadata
+
+        meta = gains_metadata()["rk4_stability"]
+        limit, fastest = meta["limit_s"], complex(*meta["fastest_mode_per_s"])
+    else:
+        limit, fastest = stability_limit(s)
+    if dt > STABILITY_MARGIN * limit:
+        raise ValueError(
+            f"dt = {dt:g} s would make the integration unstable: the closed loops' fastest mode "
+            f"({fastest.real:.1f}{fastest.imag:+.1f}j rad/s, linearised at trim) leaves RK4's stability region above "
+            f"dt = {limit:.3f} s; use dt <= {STABILITY_MARGIN * limit:.3f} s (default 0.01)"
+        )
+
+
+def check_dt(dt: float) -> float:
+    """``dt`` (s) if it is positive and divides the experiments' times, else ``ValueError``."""
+    dt = float(dt)
+    if not (dt > 0.0 and math.isfinite(dt)):
+        raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+    for t in (STEP_DURATION, STEP_TIME, MANEUVER_DURATION, APPROACH_START, 2.0, 22.0, 25.0, 40.0, 42.0, 45.0):
+        if abs(round(t / dt) * dt - t) > 1e-9 * t:
+            raise ValueError(f"dt = {dt:g} s must divide the experiments' times (1, 2, 5, 12, 65 s ...); e.g. 0.01, 0.005, 0.02")
+    return dt
+
+
+def setup(dt: float = 0.01, float32: bool = False, gains: Gains | None = None) -> Setup:
+    """Both models trimmed at 3000 m, 200 m/s (trims in float64, then cast)."""
+    from jaxflight.autopilot import default_gains
+
+    dt = check_dt(dt)
+    rb_params64, pm_params64 = f16.default_params(), pm.default_params()
+    rb_trim, pm_trim = f16.trim(rb_params64, AIRSPEED, ALTITUDE), pm.trim(pm_params64, AIRSPEED, ALTITUDE)
+    dtype = jnp.float32 if float32 else jnp.float64
+    cast = lambda tree: jax.tree.map(lambda a: jnp.asarray(a, dtype) if jnp.issubdtype(jnp.result_type(a), jnp.floating) else a, tree)  # noqa: E731
+    gains = default_gains() if gains is None else gains
+    return Setup(
+        rb_params=f16.default_params(dtype), pm_params=pm.default_params(dtype), gains=gains.astype(dtype),
+        rb_trim=cast(rb_trim), pm_trim=cast(pm_trim), dtype=dtype, dt=dt,
+    )  # fmt: skip
+
+
+def _stack(items):
+    return jax.tree.map(lambda *a: jnp.stack(a), *items)
+
+
+def _numpy(tree):
+    return jax.tree.map(np.asarray, tree)
+
+
+# --------------------------------------------------------------------------- engine
+
+
+def run_engine(s: Setup) -> dict:
+    """Fig. 2: the F100's power lag after a throttle step, at 3000 m and 200 m/s."""
+    from jaxflight import atmosphere
+
+    n = round(15.0 / s.dt)
+    t = np.arange(n + 1) * s.dt
+    throttle = np.where(t[:-1] >= STEP_TIME - 1e-9, 1.0, float(s.rb_trim.controls.throttle))
+    mach = AIRSPEED / float(atmosphere.evaluate(s.rb_params.atmosphere, jnp.asarray(ALTITUDE, s.dtype)).speed_of_sound)
+
+    def step(power, u):
+        def f(p):
+            return engine.power_rate(p, engine.commanded_power(u))
+
+        k1 = f(power)
+        k2 = f(power + 0.5 * s.dt * k1)
+        k3 = f(power + 0.5 * s.dt * k2)
+        k4 = f(power + s.dt * k3)
+        nxt = power + s.dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return nxt, nxt
+
+    p0 = s.rb_trim.state.power
+    _, powers = jax.lax.scan(step, p0, jnp.asarray(throttle, s.dtype))
+    power = np.concatenate([[float(p0)], np.asarray(powers)])
+    command = np.asarray(engine.commanded_power(jnp.asarray(np.append(throttle, throttle[-1]), s.dtype)))
+    thrust = np.asarray(engine.thrust(s.rb_params.engine, jnp.asarray(power, s.dtype), jnp.asarray(ALTITUDE, s.dtype), jnp.asarray(mach, s.dtype)))
+    return {"time": t, "throttle": np.append(throttle, throttle[-1]), "power_command": command, "power": power,
+            "thrust": thrust, "mach": mach}  # fmt: skip
+
+
+# --------------------------------------------------------------------------- steps
+
+
+def _step_channels(s: Setup, name: str, model: str) -> dict:
+    if model == "rigid_body":
+        base = dict(alpha=s.rb_alpha, beta=0.0, phi=0.0, speed=AIRSPEED, thrust=s.rb_thrust)
+    else:
+        c = s.pm_trim.command
+        base = dict(alpha=float(c.alpha), beta=0.0, phi=float(c.phi), speed=AIRSPEED, thrust=float(c.thrust))
+    ch = dict(base)
+    target = {"alpha": 0.0873, "phi": 1.0472, "beta": 0.1309, "speed": 220.0, "thrust": 40000.0}[name]
+    ch[name] = [(0.0, base[name]), (STEP_TIME, target)]
+    if name == "thrust":
+        ch["speed_hold"] = 0.0
+    return ch
+
+
+STEP_TARGETS = {"alpha": 0.0873, "phi": 1.0472, "beta": 0.1309, "speed": 220.0, "thrust": 40000.0}
+STEP_RESPONSE = {"alpha": "alpha", "phi": "phi", "beta": "beta", "speed": "V", "thrust": "thrust"}
+"""The FlightPath field that answers each step."""
+
+
+def run_steps(s: Setup, names: tuple[str, ...]) -> dict:
+    """Step responses of both models (one vmapped batch per model)."""
+    if not names:
+        return {}
+    out = {name: {} for name in names}
+    for model in ("rigid_body", "point_mass"):
+        scheds = _stack([schedule(STEP_DURATION, s.dt, **_step_channels(s, n, model)) for n in names])
+        if model == "rigid_body":
+            run = jax.vmap(lambda sc: fly_rigid_body(s.rb_params, s.gains, s.rb_trim.state, sc, dt=s.dt))
+        else:
+            run = jax.vmap(lambda sc: fly_point_mass(s.pm_params, s.gains, s.pm_trim.state, sc, dt=s.dt))
+        result = _numpy(run(scheds))
+        for i, n in enumerate(names):
+            out[n][model] = jax.tree.map(lambda a: a[i], result)
+    return out
+
+
+# --------------------------------------------------------------------------- maneuvers
+
+
+def _deg(x):
+    return math.radians(x)
+
+
+def crab_sideslip(airspeed: float, crosswind_east: float) -> tuple[float, float, float]:
+    """(beta, air-relative heading, ground speed) of straight flight north at
+    ``airspeed`` (m/s) with the body into the relative wind, in a wind
+    blowing towards east at ``crosswind_east`` m/s. beta is of the body
+    against the inertial velocity (rad), the point-mass model's state."""
+    ground = math.sqrt(airspeed**2 - crosswind_east**2)
+    heading = math.atan2(-crosswind_east, ground)  # air velocity = ground velocity - wind
+    return -heading, heading, ground
+
+
+def _rigid_body_state_in_wind(s: Setup, heading: float, wind_ned) -> f16.State:
+    """The calm-air trim turned to ``heading`` (rad), its inertial velocity
+    the air velocity plus the (constant) wind: the same air-relative flight."""
+    x = s.rb_trim.state.replace(psi=jnp.asarray(heading, s.dtype))
+    rot = f16._model._Rotation(x.phi, x.theta, x.psi)
+    wx, wy, wz = rot.to_body(*(jnp.asarray(w, s.dtype) for w in wind_ned))
+    return x.replace(u=x.u + wx, v=x.v + wy, w=x.w + wz)
+
+
+def _maneuver_inputs(s: Setup, name: str):
+    """(pm schedule channels, pm initial, pm autopilot, rb initial, rb autopilot, wind vector, rb track hold)."""
+    n = round(MANEUVER_DURATION / s.dt)
+    t = np.arange(n) * s.dt
+    gains = s.gains
+    pm_x, rb_x = s.pm_trim.state, s.rb_trim.state
+    pm_ap = zero_autopilot_state(s.dtype)
+    rb_ap = rigid_body_autopilot_state(gains, s.rb_trim.controls)
+    wind = (0.0, 0.0, 0.0)
+    track_hold = 0.0
+    if name == "maneuver_1":
+        ch = dict(alpha=_deg(2.5), beta=0.0, speed=AIRSPEED,
+                  phi=[(0.0, 0.0), (2.0, _deg(-45)), (22.0, _deg(45)), (42.0, _deg(-45))])  # fmt: skip
+    elif name == "maneuver_2":
+        ch = dict(alpha=_deg(1.25), phi=0.0, speed=AIRSPEED,
+                  beta=[(0.0, 0.0), (5.0, _deg(-5)), (25.0, _deg(5)), (45.0, 0.0)])  # fmt: skip
+    elif name == "maneuver_3":
+        ch = dict(alpha=0.0, beta=0.0, speed=AIRSPEED, altitude=ALTITUDE, altitude_hold=1.0, heading_hold=1.0,
+                  heading=[(0.0, 0.0), (5.0, _deg(30)), (40.0, 0.0)])  # fmt: skip
+        # "the initial value of alpha in both models is 0" (paper, Fig. 26): level flight at alpha = 0
+        pm_x = pm_x.replace(alpha=jnp.zeros_like(pm_x.alpha), phi=jnp.zeros_like(pm_x.phi))
+        speed = jnp.hypot(rb_x.u, rb_x.w)
+        rb_x = rb_x.replace(u=speed, w=jnp.zeros_like(speed), theta=jnp.zeros_like(speed))
+        track_hold = 1.0
+    elif name in ("crab", "wing_low"):
+        beta_crab, heading, ground = crab_sideslip(AIRSPEED, -CROSSWIND)
+        wind = (0.0, -CROSSWIND, 0.0)
+        descent = np.where(t >= APPROACH_START, (t - APPROACH_START) * ground * math.tan(_deg(GLIDE_SLOPE_DEG)), 0.0)
+        beta = beta_crab if name == "crab" else [(0.0, beta_crab), (APPROACH_START, 0.0)]
+        ch = dict(alpha=0.0, beta=beta, speed=ground, altitude=ALTITUDE - descent, altitude_hold=1.0, heading_hold=1.0,
+                  heading=0.0, track=0.0, track_steer=1.0)  # fmt: skip
+        pm_x = pm.trim(pm.default_params(), AIRSPEED, ALTITUDE, heading=heading, wind=Wind.constant(*wind)).state
+        pm_x = jax.tree.map(lambda a: jnp.asarray(a, s.dtype), pm_x)
+        rb_x = _rigid_body_state_in_wind(s, heading, wind)
+        # the altitude loop's integrator starts at each model's trim alpha
+        pm_ap = pm_ap.replace(altitude_int=jnp.asarray(float(s.pm_trim.command.alpha) / float(gains.k_h_i), s.dtype),
+                              heading_int=jnp.asarray(float(s.pm_trim.command.phi) / float(gains.k_psi_i), s.dtype))  # fmt: skip
+        rb_ap = rb_ap.replace(altitude_int=jnp.asarray(s.rb_alpha / float(gains.k_h_i), s.dtype))
+        track_hold = 1.0
+    else:
+        raise KeyError(name)
+    return ch, pm_x, pm_ap, rb_x, rb_ap, wind, track_hold
+
+
+def run_maneuvers(s: Setup, names: tuple[str, ...]) -> dict:
+    """The maneuvers: the point-mass model first (one vmapped batch), then the
+    rigid body with the commands the point-mass run produced."""
+    if not names:
+        return {}
+    inputs = [_maneuver_inputs(s, n) for n in names]
+    n_steps = round(MANEUVER_DURATION / s.dt)
+    pm_scheds = _stack([schedule(MANEUVER_DURATION, s.dt, **i[0]) for i in inputs])
+    winds = Wind.constant(*(jnp.asarray([i[5][k] for i in inputs], s.dtype) for k in range(3)))
+    pm_run = jax.vmap(lambda sc, x, a, w: fly_point_mass(s.pm_params, s.gains, x, sc, autopilot=a, wind=w, dt=s.dt))
+    pm_res = pm_run(pm_scheds, _stack([i[1] for i in inputs]), _stack([i[2] for i in inputs]), winds)
+    # the rigid body: the point-mass model's bank command, its track as y_c;
+    # its own altitude loop and speed law
+    track_hold = jnp.asarray([i[6] for i in inputs], s.dtype)[:, None] * jnp.ones((1, n_steps), s.dtype)
+    rb_scheds = pm_scheds.replace(
+        phi=pm_res.commands.phi[:, :n_steps], heading_hold=jnp.zeros_like(pm_scheds.heading_hold),
+        track=pm_res.path.y[:, :n_steps], track_hold=track_hold, track_steer=jnp.zeros_like(track_hold),
+    )  # fmt: skip
+    rb_run = jax.vmap(lambda sc, x, a, w: fly_rigid_body(s.rb_params, s.gains, x, sc, autopilot=a, wind=w, dt=s.dt))
+    rb_res = rb_run(rb_scheds, _stack([i[3] for i in inputs]), _stack([i[4] for i in inputs]), winds)
+    pm_np, rb_np = _numpy(pm_res), _numpy(rb_res)
+    out = {}
+    for k, n in enumerate(names):
+        out[n] = {
+            "point_mass": jax.tree.map(lambda a: a[k], pm_np),
+            "rigid_body": jax.tree.map(lambda a: a[k], rb_np),
+            "schedule": jax.tree.map(lambda a: np.asarray(a[k]), pm_scheds),
+            "wind": inputs[k][5],
+        }
+    return out
+
+
+def run(names: tuple[str, ...], dt: float = 0.01, float32: bool = False, progress: Callable[[str], None] | None = None,
+        gains: Gains | None = None) -> dict:  # fmt: skip
+    """Run the named experiments; returns {name: results} (NumPy arrays)."""
+    unknown = [n for n in names if n not in EXPERIMENTS]
+    if unknown:
+        raise ValueError(f"unknown experiment(s) {unknown}; choose from {list(EXPERIMENTS)}")
+    note = progress or (lambda _msg: None)
+    check_dt(dt)
+    if gains is None:
+        check_dt_stable(dt)
+    note("trimming both models")
+    s = setup(dt, float32, gains)
+    if gains is not None:
+        check_dt_stable(dt, s)
+    results = {}
+    if "engine" in names:
+        note("engine step (Fig. 2)")
+        results["engine"] = run_engine(s)
+    steps = tuple(n for n in names if n in STEPS)
+    if steps:
+        note(f"step responses ({', '.join(steps)})")
+        results.update(run_steps(s, steps))
+    maneuvers = tuple(n for n in names if n in MANEUVERS)
+    if maneuvers:
+        note(f"maneuvers ({', '.join(maneuvers)})")
+        results.update(run_maneuvers(s, maneuvers))
+    results["_setup"] = s
+    return results
+
+
+__all__ = ["EXPERIMENTS", "MANEUVERS", "STEPS", "run"]

@@ -1,0 +1,288 @@
+"""``jaxflight reproduce``: every experiment, its figures, ``metrics.json`` and ``report.md``.
+
+The output is assembled in a staging folder beside the target and moved into
+place only when complete, so an interrupted or failed run never leaves a
+folder that looks finished; a folder that ``jaxflight reproduce`` did not
+write is never replaced.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from jaxflight.study import _experiments as ex
+from jaxflight.study import _plots
+from jaxflight.study._metrics import path_differences, step_metrics, wrap_deg
+
+MARKER = ".jaxflight-reproduce"
+PAPER = {
+    "maneuver_1": {"max_horizontal_distance_m": 100.0},
+    "maneuver_2": {"max_horizontal_distance_m": 120.0},
+    "maneuver_3": {"max_horizontal_distance_m": 30.0, "alpha_hold_deg": 1.15},
+}
+"""The paper's own figures (Sec. IV): the largest horizontal distance between
+the models ('about 100 m', 'about 120 m', 'about 30 m') and the alpha that
+holds 3000 m in maneuver 3."""
+STEP_LIMITS = {"steady_state_error_pct": 1.0, "overshoot_pct": 10.0, "residual_oscillation_pct": 2.0, "lag_rms_pct": 10.0}
+"""What the rigid body's step responses must show (issue 4): steady-state
+error under 1 % of the step, overshoot under 10 %, no sustained oscillation
+(peak-to-peak over the last 2 s under 2 % of the step), and alpha, beta, phi
+within 10 % RMS of the point-mass model's first-order lags."""
+
+
+def _tau(s: ex.Setup, name: str) -> float | None:
+    return float(getattr(s.pm_params, f"tau_{name}")) if name in ("alpha", "beta", "phi") else None
+
+
+def _finite(x):
+    """JSON cannot hold NaN: None stands for 'does not exist' (e.g. never settled)."""
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def compute_metrics(results: dict) -> dict:
+    """``metrics.json``'s content from :func:`jaxflight.study.run`'s results."""
+    from jaxflight.status import describe
+
+    s: ex.Setup = results["_setup"]
+    metrics: dict = {"steps": {}, "maneuvers": {}, "checks": []}
+    if "engine" in results:
+        r = results["engine"]
+        m = step_metrics(r["time"], r["power"], ex.STEP_TIME, float(r["power_command"][-1]))
+        metrics["engine"] = {"power": {k: m[k] for k in ("initial", "target", "rise_time_s", "settling_time_s")}}
+    coupled = {"alpha": ("V", "peak_speed_change_m_s", 1.0), "phi": ("beta", "peak_beta_deg", 180 / math.pi),
+               "beta": ("phi", "peak_phi_change_deg", 180 / math.pi), "speed": ("alpha", "peak_alpha_change_deg", 180 / math.pi),
+               "thrust": ("alpha", "peak_alpha_change_deg", 180 / math.pi)}  # fmt: skip
+    for name in ex.STEPS:
+        if name not in results:
+            continue
+        field = ex.STEP_RESPONSE[name]
+        entry = {"response": field, "command": ex.STEP_TARGETS[name]}
+        for model in ("rigid_body", "point_mass"):
+            res = results[name][model]
+            m = step_metrics(res.time, getattr(res.path, field), ex.STEP_TIME, ex.STEP_TARGETS[name], tau=_tau(s, name))
+            cfield, key, scale = coupled[name]
+            c = getattr(res.path, cfield)
+            m[key] = float(np.max(np.abs(c - c[0]))) * scale
+            m["status"] = describe(int(res.status))
+            entry[model] = m
+        metrics["steps"][name] = entry
+        rb = entry["rigid_body"]
+        for key, limit in STEP_LIMITS.items():
+            if key in rb:
+                value = rb[key]
+                metrics["checks"].append({"what": f"{name} step, rigid body: {key} < {limit:g}", "value": value,
+                                          "limit": limit, "holds": bool(value < limit)})  # fmt: skip
+    for name in ex.MANEUVERS:
+        if name not in results:
+            continue
+        a, b = results[name]["rigid_body"].path, results[name]["point_mass"].path
+        m = path_differences(a.x, a.y, a.h, b.x, b.y, b.h)
+        m["final_heading_difference_deg"] = wrap_deg(math.degrees(float(a.psi[-1] - b.psi[-1])))
+        last = results[name]["rigid_body"].time >= results[name]["rigid_body"].time[-1] - 10.0
+        m["final_altitude_m"] = {"rigid_body": float(a.h[-1]), "point_mass": float(b.h[-1])}
+        m["mean_alpha_last_10s_deg"] = {"rigid_body": math.degrees(float(np.mean(a.alpha[last]))),
+                                        "point_mass": math.degrees(float(np.mean(b.alpha[last])))}  # fmt: skip
+        m["max_beta_eff_deg"] = {"rigid_body": math.degrees(float(np.max(np.abs(a.beta_eff)))),
+                                 "point_mass": math.degrees(float(np.max(np.abs(b.beta_eff))))}  # fmt: skip
+        m["final_lateral_offset_m"] = {"rigid_body": float(a.y[-1]), "point_mass": float(b.y[-1])}
+        m["status"] = {model: describe(int(results[name][model].status)) for model in ("rigid_body", "point_mass")}
+        if name in PAPER:
+            m["paper"] = PAPER[name]
+            limit = PAPER[name]["max_horizontal_distance_m"]
+            metrics["checks"].append({"what": f"{name}: max horizontal distance <= paper's {limit:g} m",
+                                      "value": m["max_horizontal_distance_m"], "limit": limit,
+                                      "holds": bool(m["max_horizontal_distance_m"] <= limit)})  # fmt: skip
+        metrics["maneuvers"][name] = m
+    return metrics
+
+
+def _fmt(x, digits=2):
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "—"
+    return f"{x:.{digits}f}"
+
+
+def write_report(path: Path, metrics: dict, figures: dict[str, list[str]], settings: dict) -> None:
+    """``report.md``: settings, the checks, the tables beside the paper's figures, the figures."""
+    lines = ["# jaxflight reproduce: the point-mass model against the rigid-body F-16", ""]
+    lines += [f"Generated by `jaxflight reproduce` (jaxflight {settings['jaxflight_version']}) on {settings['date']}, "
+              f"dt = {settings['dt_s']:g} s, {settings['dtype']}, in {settings['seconds']:.0f} s. "
+              "Flight condition: 3000 m, 200 m/s (the paper's Table 1). Point-mass model: the paper's Table 1 "
+              "converted to C_L, C_D, C_C, tau = 0.4, 0.4, 0.45 s (uncalibrated). Autopilot gains: "
+              f"{settings['gains']}.", ""]  # fmt: skip
+    checks = metrics["checks"]
+    if checks:
+        short = [c for c in checks if not c["holds"]]
+        lines += ["## Checks", "", f"{len(checks) - len(short)} of {len(checks)} hold." + (
+            " **Falling short:** " + "; ".join(f"{c['what']} (measured {_fmt(c['value'])})" for c in short) + "." if short else ""), ""]
+        lines += ["| check | measured | limit | holds |", "|---|---|---|---|"]
+        lines += [f"| {c['what']} | {_fmt(c['value'])} | {c['limit']:g} | {'yes' if c['holds'] else '**no**'} |" for c in checks]
+        lines.append("")
+    if metrics["steps"]:
+        lines += ["## Step responses (Figs. 6-10)", "",
+                  "Each model starts from its own trim; the step is at t = 1 s. Times in s, errors in % of the step.", "",
+                  "| step | model | rise 10-90 % | overshoot % | settling 2 % | steady-state error % | RMS vs first-order lag % | cross-coupling |",
+                  "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+        for name, entry in metrics["steps"].items():
+            for model in ("rigid_body", "point_mass"):
+                m = entry[model]
+                cross = next((f"{k} {_fmt(v)}" for k, v in m.items() if k.startswith("peak_")), "")
+                lines.append(f"| {name} | {model.replace('_', ' ')} | {_fmt(m['rise_time_s'])} | {_fmt(m['overshoot_pct'])} | "
+                             f"{_fmt(m['settling_time_s'])} | {_fmt(m['steady_state_error_pct'])} | {_fmt(m.get('lag_rms_pct'))} | {cross} |")  # fmt: skip
+        lines.append("")
+    if metrics["maneuvers"]:
+        lines += ["## Maneuvers (Figs. 11-33)", "",
+                  "| maneuver | max horizontal distance (m) | paper | RMS horizontal (m) | max vertical (m) | RMS vertical (m) | final heading difference (deg) | mean alpha, last 10 s (deg): rigid body / point mass |",
+                  "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+        for name, m in metrics["maneuvers"].items():
+            paper = m.get("paper", {}).get("max_horizontal_distance_m")
+            alpha = m["mean_alpha_last_10s_deg"]
+            lines.append(f"| {name} | {_fmt(m['max_horizontal_distance_m'], 1)} | {'about ' + format(paper, 'g') if paper else '—'} | "
+                         f"{_fmt(m['rms_horizontal_distance_m'], 1)} | {_fmt(m['max_vertical_distance_m'], 1)} | "
+                         f"{_fmt(m['rms_vertical_distance_m'], 1)} | {_fmt(m['final_heading_difference_deg'])} | "
+                         f"{_fmt(alpha['rigid_body'])} / {_fmt(alpha['point_mass'])} |")  # fmt: skip
+        if "maneuver_3" in metrics["maneuvers"]:
+            lines += ["", f"The paper needs alpha = 1.15 deg to hold 3000 m in maneuver 3; here the rigid body settles at "
+                      f"{_fmt(metrics['maneuvers']['maneuver_3']['mean_alpha_last_10s_deg']['rigid_body'])} deg and the "
+                      f"point-mass model at {_fmt(metrics['maneuvers']['maneuver_3']['mean_alpha_last_10s_deg']['point_mass'])} deg."]  # fmt: skip
+        lines.append("")
+    lines += ["## What explains the differences", "", *settings["notes"], ""]
+    lines += ["## Experiments", ""] + [f"- **{e.name}** ({e.paper_figures}): {e.description}." for e in ex.EXPERIMENTS.values()
+                                       if e.name in figures]  # fmt: skip
+    lines += ["", "## Figures", ""]
+    for name, files in figures.items():
+        lines += [f"### {ex.EXPERIMENTS[name].title} ({ex.EXPERIMENTS[name].paper_figures})" if name in ex.EXPERIMENTS
+                  else "### Crosswind approaches (Figs. 30-33)", ""]  # fmt: skip
+        lines += [f"![{f}]({f})" for f in files] + [""]
+    path.write_text("\n".join(lines))
+
+
+NOTES = [
+    "- The point-mass model flies the paper's Table 1 as printed. Its side force is far from odd in beta (at alpha = 0: "
+    "C_Y = +0.160 at beta = -5 deg but -0.058 at +5 deg), while the F-16's is nearly linear in beta; so in the "
+    "sideslip turns of maneuver 2 the point-mass model turns much harder to the right than to the left and the "
+    "rigid body does not. Calibrating the tables against the rigid body is issue 5 (`jaxflight calibrate`).",
+    "- Lift: the rigid body trims level at alpha = 1.36 deg, the point-mass model with Table 1 at 1.52 deg (the paper "
+    "quotes 1.15 deg). At a commanded alpha the models therefore climb or sink at different rates where no altitude "
+    "loop is closed (maneuvers 1 and 2), and the horizontal distance grows with the altitude difference.",
+    "- Maneuver 3 and the approaches close the altitude loop on each model and the lateral-position loop on the rigid "
+    "body, so their differences are the loops' residual errors.",
+]
+
+
+def reproduce(out: str | os.PathLike = "jaxflight-results", only: tuple[str, ...] | None = None, dt: float = 0.01,
+              float32: bool = False, progress: bool = True) -> dict:  # fmt: skip
+    """Run the experiments and write figures, ``metrics.json`` and ``report.md`` to ``out``.
+
+    Args:
+        out: the output folder (created; replaced if an earlier run wrote it).
+        only: experiment names (default all; see ``EXPERIMENTS``).
+        dt: RK4 step (s); one that would make the closed loops unstable is refused.
+        float32: compute in float32 (default float64).
+        progress: show a progress bar on stderr.
+
+    Returns:
+        The metrics (as written to ``metrics.json``).
+
+    Raises ``ValueError`` for an unknown experiment, a bad dt, or an output
+    folder that cannot be written or holds something else; nothing is left
+    half-written.
+    """
+    import datetime
+
+    import jax
+
+    from jaxflight import __version__
+    from jaxflight.autopilot import gains_metadata
+
+    names = tuple(ex.EXPERIMENTS) if not only else tuple(dict.fromkeys(only))
+    unknown = [n for n in names if n not in ex.EXPERIMENTS]
+    if unknown:
+        raise ValueError(f"unknown experiment(s) {', '.join(unknown)}; choose from {', '.join(ex.EXPERIMENTS)}")
+    ex.check_dt(dt)
+    ex.check_dt_stable(dt)
+    out = Path(out).absolute()
+    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not (out / MARKER).exists())):
+        raise ValueError(f"{out} exists and was not written by jaxflight reproduce; choose another --out or remove it")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+    except OSError as exc:
+        raise ValueError(f"cannot write the output folder {out}: {exc.strerror or exc}") from exc
+
+    jax.config.update("jax_enable_x64", True)
+    start = time.perf_counter()
+    stages = ["trim", *(["engine"] if "engine" in names else []), *(["steps"] if set(names) & set(ex.STEPS) else []),
+              *(["maneuvers"] if set(names) & set(ex.MANEUVERS) else []), "figures", "report"]  # fmt: skip
+    try:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(stages), desc="jaxflight reproduce", unit="stage", disable=not progress,
+                   bar_format="{desc}: {n_fmt}/{total_fmt} stages |{bar:20}| {elapsed} {postfix}")  # fmt: skip
+
+        def note(message):
+            if bar.n < len(stages) and note.started:
+                bar.update(1)
+            note.started = True
+            bar.set_postfix_str(message)
+
+        note.started = False
+        results = ex.run(names, dt=dt, float32=float32, progress=note)
+        note("figures")
+        figures: dict[str, list[str]] = {}
+        if "engine" in results:
+            figures["engine"] = _plots.engine(staging, results["engine"])
+        s = results["_setup"]
+        for name in ex.STEPS:
+            if name in results:
+                figures[name] = _plots.step(staging, name, results[name], ex.STEP_RESPONSE[name], ex.STEP_TARGETS[name],
+                                            _tau(s, name), ex.STEP_TIME, ex.EXPERIMENTS[name].title)  # fmt: skip
+        for name in ("maneuver_1", "maneuver_2", "maneuver_3"):
+            if name in results:
+                figures[name] = _plots.maneuver(staging, name, results[name], ex.EXPERIMENTS[name].title)
+        if "crab" in results or "wing_low" in results:
+            figures["approaches"] = _plots.approaches(staging, results)
+        note("report")
+        metrics = compute_metrics(results)
+        meta = gains_metadata()
+        settings = {
+            "jaxflight_version": __version__, "date": datetime.date.today().isoformat(), "dt_s": dt,
+            "dtype": "float32" if float32 else "float64", "experiments": list(names),
+            "gains": f"jaxflight/data/autopilot_gains.json ({meta.get('note', '')}; tuning cost {meta.get('cost_final', float('nan')):.4g})",
+            "notes": NOTES,
+        }  # fmt: skip
+        settings["seconds"] = time.perf_counter() - start
+        metrics["settings"] = {k: v for k, v in settings.items() if k != "notes"}
+        (staging / "metrics.json").write_text(json.dumps(_finite(metrics), indent=2) + "\n")
+        write_report(staging / "report.md", metrics, figures, settings)
+        (staging / MARKER).write_text("written by jaxflight reproduce\n")
+        bar.update(1)
+        bar.close()
+        # move into place: the old result goes only once the new one is complete
+        if out.exists():
+            old = out.with_name(f".{out.name}.old-{os.getpid()}")
+            out.rename(old)
+            staging.rename(out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            staging.rename(out)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        if "bar" in locals():
+            bar.close()
+        raise
+    return metrics
