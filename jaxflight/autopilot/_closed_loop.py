@@ -9,7 +9,7 @@ point-mass model takes the alpha, beta and bank commands directly (its
 first-order lags stand for the rigid body's closed inner loops). Both models
 have the same speed law (Fig. 5) and the same outer loops:
 
-    T_c     = T_st + T_bias + k_T (V_c - V),  T_st = drag, T_bias = m g sin(gamma)
+    T_c     = T_st + T_bias + k_T (V_c - V),  T_st = D / (cos a cos b), T_bias = m g sin(gamma) / (cos a cos b)
     alpha_c += k_h (h_c - h)(k4 s + 1)/(k5 s + 1) + k_h_i int (h_c - h)
     beta_c  += k_r3 (y_c - y)
     phi_c    = clip(k_psi (psi_c - psi) + k_psi_i int (psi_c - psi), +-max_bank)
@@ -140,7 +140,7 @@ def _wrap(angle):
     return jnp.arctan2(jnp.sin(angle), jnp.cos(angle))
 
 
-def _outer(gains: Gains, s: Schedule, ap: AutopilotState, v, gamma, psi, h, y, drag, mass, g):
+def _outer(gains: Gains, s: Schedule, ap: AutopilotState, v, gamma, psi, h, y, drag, mass, g, along=1.0):
     """Outer loops and the speed law: (alpha_c, beta_c, phi_c, T_c) and the
     derivatives of the outer loops' states."""
     steer = jnp.clip(gains.k_steer * (s.track - y), -gains.max_intercept, gains.max_intercept)
@@ -153,7 +153,7 @@ def _outer(gains: Gains, s: Schedule, ap: AutopilotState, v, gamma, psi, h, y, d
     lead_lag = ratio * e_h + (1.0 - ratio) * ap.altitude_filter
     alpha_c = s.alpha + s.altitude_hold * (gains.k_h * lead_lag + gains.k_h_i * ap.altitude_int)
     beta_c = s.beta + s.track_hold * gains.lateral * (s.track - y)
-    law = drag + mass * g * jnp.sin(gamma) + gains.k_speed * (s.speed - v)
+    law = (drag + mass * g * jnp.sin(gamma)) / along + gains.k_speed * (s.speed - v)
     thrust_c = s.thrust + s.speed_hold * (law - s.thrust)
     # conditional integration: the heading integral stops while the bank command is limited
     heading_rate = jnp.where(jnp.abs(unlimited) < gains.max_bank, s.heading_hold * e_psi, 0.0)
@@ -184,7 +184,8 @@ def _rigid_body_loop(params, gains: Gains, cl: ClosedLoopState, s: Schedule, win
         params, x, _f16.Controls(jnp.zeros_like(elevator), elevator, aileron, rudder), wind, t
     )
     drag = -(force[0] * x.u + force[1] * x.v + force[2] * x.w) / v
-    (_, _, _, thrust_c), outer_rates = _outer(gains, s, ap, v, gamma, psi, x.h, x.y, drag, params.mass, params.g)
+    along = jnp.cos(alpha) * jnp.cos(beta)
+    (_, _, _, thrust_c), outer_rates = _outer(gains, s, ap, v, gamma, psi, x.h, x.y, drag, params.mass, params.g, along)
     levels = _engine.thrust_levels(params.engine, x.h, air.mach)
     throttle = _engine.throttle_at(levels, thrust_c)
     dx = dx.replace(power=_engine.power_rate(x.power, _engine.commanded_power(throttle)))
@@ -202,7 +203,8 @@ def _point_mass_loop(params, gains: Gains, cl: ClosedLoopState, s: Schedule, win
     # with a placeholder thrust, then the power rate for the real command
     (alpha_c, beta_c, phi_c, _), _ = _outer(gains, s, ap, x.V, x.gamma, x.psi, x.h, x.y, 0.0, params.mass, params.g)
     dx, (_, air, _) = _pm._derivatives(params, x, _pm.Command(alpha_c, beta_c, phi_c, zero), wind, t)
-    (_, _, _, thrust_c), outer_rates = _outer(gains, s, ap, x.V, x.gamma, x.psi, x.h, x.y, air.drag_prime, params.mass, params.g)
+    along = jnp.cos(x.alpha) * jnp.cos(x.beta)
+    (_, _, _, thrust_c), outer_rates = _outer(gains, s, ap, x.V, x.gamma, x.psi, x.h, x.y, air.drag_prime, params.mass, params.g, along)
     levels = _engine.thrust_levels(params.engine, x.h, air.mach)
     throttle = _engine.throttle_at(levels, thrust_c)
     dx = dx.replace(power=_engine.power_rate(x.power, _engine.commanded_power(throttle)))

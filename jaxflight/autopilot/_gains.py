@@ -50,7 +50,8 @@ class Gains:
             the beta-phi coupling (the yaw a roll command brings).
         k_speed: the speed law's k_T (Fig. 5), N of thrust command per m/s of
             speed error; the law is T_c = T_st + T_bias + k_T (V_c - V) with
-            T_st the drag and T_bias = m g sin(gamma), in both models.
+            T_st = D / (cos a cos b) (the drag along the inertial velocity)
+            and T_bias = m g sin(gamma) / (cos a cos b), in both models.
         k_h: rad of alpha command per m of altitude error, through the
             lead-lag (k4 s + 1)/(k5 s + 1) of maneuver 3.
         k_h_i: rad of alpha command per m s of integrated altitude error (1/s).

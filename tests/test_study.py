@@ -1,0 +1,175 @@
+"""The comparison study and ``jaxflight reproduce`` (jaxflight.study)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from jaxflight import cli, f16
+from jaxflight import point_mass as pm
+from jaxflight import study
+from jaxflight.study import _plots
+
+RUN = ("engine", "maneuver_3", "crab", "wing_low")
+
+
+@pytest.fixture(scope="module")
+def produced(tmp_path_factory):
+    out = tmp_path_factory.mktemp("study") / "results"
+    metrics = study.reproduce(out, only=RUN, progress=False)
+    return out, metrics
+
+
+@pytest.fixture(scope="module")
+def histories(produced):
+    # the same runs again, in memory (compiled already by the fixture above)
+    return study.run(RUN[1:])
+
+
+def test_first_order_lag_figures_are_exact():
+    tau, dt = 0.4, 0.001
+    t = np.arange(0.0, 10.0, dt)
+    y = np.where(t >= 1.0, 1.0 - np.exp(-(t - 1.0) / tau), 0.0)
+    m = study.step_metrics(t, y, 1.0, 1.0, tau=tau)
+    assert m["rise_time_s"] == pytest.approx(tau * math.log(9.0), abs=2 * dt)
+    assert m["settling_time_s"] == pytest.approx(tau * math.log(50.0), abs=2 * dt)
+    assert m["overshoot_pct"] == 0.0 and m["lag_rms_pct"] < 1e-9
+    assert m["steady_state_error_pct"] < 1e-6
+
+
+def test_second_order_overshoot_is_the_textbook_one():
+    zeta, wn, dt = 0.5, 4.0, 0.0005
+    t = np.arange(0.0, 12.0, dt)
+    wd = wn * math.sqrt(1 - zeta**2)
+    s = t - 1.0
+    y = np.where(s >= 0, 1 - np.exp(-zeta * wn * s) * (np.cos(wd * s) + zeta / math.sqrt(1 - zeta**2) * np.sin(wd * s)), 0.0)
+    m = study.step_metrics(t, y * 2.0 + 3.0, 1.0, 5.0)
+    assert m["overshoot_pct"] == pytest.approx(100 * math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2)), rel=1e-4)
+
+
+def test_metrics_json_has_the_documented_layout(produced):
+    out, metrics = produced
+    on_disk = json.loads((out / "metrics.json").read_text())
+    assert set(on_disk["maneuvers"]) == {"maneuver_3", "crab", "wing_low"}
+    for m in on_disk["maneuvers"].values():
+        for key in ("max_horizontal_distance_m", "rms_horizontal_distance_m", "max_vertical_distance_m",
+                    "rms_vertical_distance_m", "final_heading_difference_deg"):  # fmt: skip
+            assert isinstance(m[key], float) and math.isfinite(m[key])
+    assert on_disk["engine"]["power"]["target"] == pytest.approx(100.0)
+    assert on_disk["settings"]["dt_s"] == 0.01 and on_disk["settings"]["experiments"] == list(RUN)
+
+
+def test_checks_say_what_they_measured(produced):
+    _, metrics = produced
+    (check,) = [c for c in metrics["checks"] if c["what"].startswith("maneuver_3")]
+    assert check["value"] == metrics["maneuvers"]["maneuver_3"]["max_horizontal_distance_m"]
+    assert check["holds"] == (check["value"] <= 30.0)
+
+
+def test_report_shows_every_figure_and_the_paper_figures(produced):
+    out, metrics = produced
+    report = (out / "report.md").read_text()
+    pngs = sorted(p.name for p in out.glob("*.png"))
+    assert pngs, "no figures written"
+    for name in pngs:
+        assert f"]({name})" in report
+        assert (out / name).stat().st_size > 15_000  # a drawn figure, not an empty canvas
+    assert "about 30" in report and "1.15 deg" in report
+    m3 = metrics["maneuvers"]["maneuver_3"]
+    assert f"{m3['max_horizontal_distance_m']:.1f}" in report
+    if m3["max_horizontal_distance_m"] > 30.0:
+        assert "Falling short" in report
+
+
+def test_maneuver_3_holds_altitude_and_returns_to_heading_zero(histories):
+    for model in ("rigid_body", "point_mass"):
+        p = histories["maneuver_3"][model].path
+        assert int(histories["maneuver_3"][model].status) == 0
+        assert abs(float(p.h[-1]) - 3000.0) < 5.0
+        assert abs(math.degrees(float(p.psi[-1]))) < 2.0
+        assert math.degrees(float(np.max(p.psi))) == pytest.approx(30.0, abs=2.0)
+
+
+def test_altitude_hold_finds_each_models_trim_alpha(histories):
+    # the loop starts from alpha = 0; at the end (wings level again, 3000 m) each model must fly at
+    # the alpha of its own level trim, found here independently by the trim routines
+    params, p = f16.default_params(), pm.default_params()
+    rb_alpha = float(f16.air_data(params, f16.trim(params, 200.0, 3000.0).state).alpha)
+    pm_alpha = float(pm.trim(p, 200.0, 3000.0).command.alpha)
+    for model, alpha in (("rigid_body", rb_alpha), ("point_mass", pm_alpha)):
+        a = histories["maneuver_3"][model].path.alpha[-1]
+        assert float(a) == pytest.approx(alpha, abs=math.radians(0.25))
+
+
+def test_crab_points_into_the_wind_and_wing_low_along_the_runway(histories):
+    crab, wing = histories["crab"], histories["wing_low"]
+    late = crab["point_mass"].time >= 20.0
+    # crab: no sideslip against the air, nose into the wind (from the east: heading east of north)
+    assert np.max(np.abs(np.degrees(crab["point_mass"].path.beta_eff[late]))) < 0.05
+    assert np.max(np.abs(np.degrees(crab["rigid_body"].path.beta_eff[late]))) < 1.0
+    beta_crab, heading, _ = study.crab_sideslip(200.0, -10.0)
+    assert heading == pytest.approx(math.asin(10.0 / 200.0), rel=1e-12) and beta_crab == -heading
+    crab_heading = np.degrees(crab["rigid_body"].trajectory.state.aircraft.psi[late])
+    assert np.mean(crab_heading) == pytest.approx(math.degrees(heading), abs=0.5)  # 2.87 deg
+    # wing-low: the body along the runway, the crosswind taken as sideslip, banked into the wind (right wing down)
+    wing_heading = np.degrees(wing["rigid_body"].trajectory.state.aircraft.psi[late])
+    assert abs(np.mean(wing_heading)) < 0.75 and np.max(np.abs(wing_heading)) < 2.0
+    assert np.min(np.degrees(wing["point_mass"].path.beta_eff[late])) > 2.0
+    assert np.min(np.degrees(wing["point_mass"].path.phi[late])) > 5.0
+    for r in (crab, wing):  # both follow the glide path and stay near the centreline
+        for model in ("rigid_body", "point_mass"):
+            p = r[model].path
+            assert abs(float(p.h[-1]) - float(r["schedule"].altitude[-1])) < 5.0
+            assert np.max(np.abs(p.y)) < 100.0
+
+
+def test_a_second_run_replaces_the_first(produced, tmp_path):
+    out, _ = produced
+    before = (out / "metrics.json").stat().st_mtime_ns
+    study.reproduce(out, only=("engine",), progress=False)
+    assert (out / "metrics.json").stat().st_mtime_ns != before
+    assert sorted(p.name for p in out.glob("*.png")) == ["fig02_engine_step.png"]
+    assert not list(out.parent.glob(f".{out.name}.*"))  # no staging or old folders left
+
+
+def test_a_foreign_folder_is_refused_and_untouched(tmp_path, capsys):
+    (tmp_path / "notes.txt").write_text("mine")
+    assert cli.main(["reproduce", "--out", str(tmp_path), "--only", "engine", "--quiet"]) == 2
+    assert "was not written by jaxflight reproduce" in capsys.readouterr().err
+    assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--only", "maneuver_9"], "unknown experiment(s) maneuver_9"),
+        (["--dt", "0.125"], "would make the integration unstable"),
+        (["--dt", "0.03"], "must divide the experiments' times"),
+    ],
+)
+def test_bad_options_exit_nonzero_with_a_message(tmp_path, capsys, args, message):
+    out = tmp_path / "res"
+    assert cli.main(["reproduce", "--out", str(out), "--quiet", *args]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_an_interrupted_run_leaves_nothing_that_looks_finished(produced, monkeypatch, tmp_path):
+    def boom(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(_plots, "engine", boom)
+    out = tmp_path / "res"
+    with pytest.raises(KeyboardInterrupt):
+        study.reproduce(out, only=("engine",), progress=False)
+    assert not list(tmp_path.iterdir())
+    # and an earlier complete result is kept as it was
+    done, _ = produced
+    before = sorted(p.name for p in Path(done).iterdir())
+    with pytest.raises(KeyboardInterrupt):
+        study.reproduce(done, only=("engine",), progress=False)
+    assert sorted(p.name for p in Path(done).iterdir()) == before
