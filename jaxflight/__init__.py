@@ -5,6 +5,11 @@ Models:
     point_mass: the paper's four-control point-mass model with wind.
     FlightPath: the quantities both share (compare them by subtraction).
 
+Closed loop and the paper's study:
+    autopilot: the rigid body's autopilots, the shared speed law and outer
+        loops, closed-loop rollouts of both models from one Schedule.
+    study: the paper's experiments; ``study.reproduce`` (``jaxflight reproduce``).
+
 Shared pieces:
     Wind: inertial wind fields (constant or any pure function of time and
         position).
@@ -13,7 +18,7 @@ Shared pieces:
         F100 engine, the RK4 rollout machinery.
 """
 
-from jaxflight import atmosphere, engine, f16, integrate, point_mass, units
+from jaxflight import atmosphere, autopilot, engine, f16, integrate, point_mass, study, units
 from jaxflight.flight_path import FlightPath
 from jaxflight.integrate import Trajectory
 from jaxflight.status import Status
@@ -22,6 +27,6 @@ from jaxflight.wind import Wind
 __version__ = "0.1.0"
 
 __all__ = [
-    "FlightPath", "Status", "Trajectory", "Wind", "__version__", "atmosphere", "engine", "f16", "integrate", "point_mass",
-    "units",
+    "FlightPath", "Status", "Trajectory", "Wind", "__version__", "atmosphere", "autopilot", "engine", "f16", "integrate",
+    "point_mass", "study", "units",
 ]  # fmt: skip

@@ -26,8 +26,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxflight import Wind, engine, f16
+from jaxflight import engine, f16
 from jaxflight import point_mass as pm
+from jaxflight.wind import Wind
 from jaxflight.autopilot import (
     Gains,
     fly_point_mass,
