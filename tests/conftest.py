@@ -5,6 +5,9 @@
 * rank promotion raises: an accidental broadcast of mismatched ranks inside
   jaxflight is an error, not a silent reshape.
 * XLA's backend optimisation level 0 (compile time; see below).
+* a persistent XLA compilation cache for the session, shared with the
+  notebook kernels the tests start (they inherit the environment), so a
+  program the suite has compiled once is not compiled again there.
 * hypothesis: a modest default number of examples and no per-example deadline
   (the first call of a JAX function includes its compilation). Select another
   profile with ``HYPOTHESIS_PROFILE=thorough``.
@@ -17,6 +20,17 @@ import os
 # passes still run; float semantics are the same), and level 0 cut the
 # point-mass and CLI tests from 177 s to 152 s. Benchmarks run at the default.
 os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_backend_optimization_level=0".strip()
+
+# JAX reads these when it starts; the directory lives as long as the session
+import atexit  # noqa: E402
+import shutil  # noqa: E402
+import tempfile  # noqa: E402
+
+_CACHE = tempfile.mkdtemp(prefix="jaxflight-test-xla-cache-")
+atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", _CACHE)
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
 
 import jax  # noqa: E402
 from hypothesis import settings  # noqa: E402

@@ -137,7 +137,9 @@ def test_point_mass_holds_speed_altitude_and_heading(pmodel):
     np.testing.assert_allclose(np.mean(p.alpha[late]), float(trim.command.alpha), atol=np.radians(0.15))
 
 
-def test_closed_loop_gradient_matches_finite_differences(pmodel):
+def test_closed_loop_derivative_matches_finite_differences(pmodel):
+    # forward mode (jax.jvp): the same derivative rules as reverse mode at half the compile time
+    # of jax.grad here; reverse mode through the rigid body's closed loop is what tune() uses.
     params, trim = pmodel
     # a small speed step: the engine stays dry. Crossing into the afterburner (50 % power) the
     # power lag switches discontinuously, and no derivative of the trajectory sees that jump
@@ -145,14 +147,15 @@ def test_closed_loop_gradient_matches_finite_differences(pmodel):
     g0 = default_gains()
 
     def final_speed(k_speed):
-        return fly_point_mass(params, g0.replace(k_speed=k_speed), trim.state, s, dt=DT).path.V[-1]
+        r = fly_point_mass(params, g0.replace(k_speed=k_speed), trim.state, s, dt=DT, checkpoint=None)
+        return r.trajectory.state.aircraft.V[-1]
 
     k = jnp.asarray(5000.0)
-    grad = float(jax.grad(final_speed)(k))
+    value, slope = jax.jvp(final_speed, (k,), (jnp.ones(()),))
     eps = 5.0
     fd = (float(final_speed(k + eps)) - float(final_speed(k - eps))) / (2 * eps)
-    assert grad > 0.0  # a stiffer speed loop gets closer to 202 m/s
-    np.testing.assert_allclose(grad, fd, rtol=1e-5)
+    assert float(slope) > 0.0  # a stiffer speed loop gets closer to 202 m/s
+    np.testing.assert_allclose(float(slope), fd, rtol=1e-5)
 
 
 def test_schedule_breakpoints_are_piecewise_constant():

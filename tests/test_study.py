@@ -14,7 +14,9 @@ from jaxflight import point_mass as pm
 from jaxflight import study
 from jaxflight.study import _plots
 
-RUN = ("engine", "maneuver_3", "crab", "wing_low")
+RUN = ("alpha", "maneuver_3", "crab", "wing_low")
+"""What the tests run; notebooks/comparison.ipynb runs the same (one compilation, shared
+through the session's persistent cache)."""
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +29,7 @@ def produced(tmp_path_factory):
 @pytest.fixture(scope="module")
 def histories(produced):
     # the same runs again, in memory (compiled already by the fixture above)
-    return study.run(RUN[1:])
+    return study.run(RUN)
 
 
 def test_first_order_lag_figures_are_exact():
@@ -59,7 +61,9 @@ def test_metrics_json_has_the_documented_layout(produced):
         for key in ("max_horizontal_distance_m", "rms_horizontal_distance_m", "max_vertical_distance_m",
                     "rms_vertical_distance_m", "final_heading_difference_deg"):  # fmt: skip
             assert isinstance(m[key], float) and math.isfinite(m[key])
-    assert on_disk["engine"]["power"]["target"] == pytest.approx(100.0)
+    rb = on_disk["steps"]["alpha"]["rigid_body"]
+    for key in ("rise_time_s", "overshoot_pct", "settling_time_s", "steady_state_error_pct"):
+        assert isinstance(rb[key], float)
     assert on_disk["settings"]["dt_s"] == 0.01 and on_disk["settings"]["experiments"] == list(RUN)
 
 

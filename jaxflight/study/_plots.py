@@ -149,25 +149,22 @@ def approaches(out: Path, results: dict) -> list[str]:
                   color="tab:blue", label="rigid body's nose (heading)")  # fmt: skip
         ax.set_title(n.replace("_", "-"), fontsize=10)
     files.append(_save(plt, fig, out / "fig30_31_approach_tracks.png", "Figs. 30-31: crosswind approaches, ground tracks"))
-    for number, panel, what in ((32, "phi", "bank angles"), (33, "beta_eff", "sideslip angles")):
-        plt, fig, axes = _figure(1, 2 if panel == "beta_eff" else 1, (11.0, 4.2) if panel == "beta_eff" else (7.0, 4.2))
-        label, get, _, _ = _SERIES[panel]
-        styles = {"crab": ("tab:blue", "tab:cyan"), "wing_low": ("tab:red", "tab:orange")}
+    styles = {"crab": ("tab:blue", "tab:cyan"), "wing_low": ("tab:red", "tab:orange")}
+
+    def series(ax, get, ylabel):
         for n in names:
             for model, ls in (("rigid_body", "-"), ("point_mass", "--")):
                 res = results[n][model]
-                axes[0].plot(res.time, get(res.path), color=styles[n][model == "point_mass"], ls=ls,
-                             label=f"{n.replace('_', '-')}, {model.replace('_', ' ')}")  # fmt: skip
-        axes[0].set_xlabel("time t (s)")
-        axes[0].set_ylabel(label)
-        if panel == "beta_eff":
-            _, get_b, _, _ = _SERIES["beta"]
-            for n in names:
-                for model, ls in (("rigid_body", "-"), ("point_mass", "--")):
-                    res = results[n][model]
-                    axes[1].plot(res.time, get_b(res.path), color=styles[n][model == "point_mass"], ls=ls,
-                                 label=f"{n.replace('_', '-')}, {model.replace('_', ' ')}")  # fmt: skip
-            axes[1].set_xlabel("time t (s)")
-            axes[1].set_ylabel("sideslip against the ground track beta (deg)")
-        files.append(_save(plt, fig, out / f"fig{number}_approach_{panel}.png", f"Fig. {number}: {what} in the crosswind approaches"))
+                ax.plot(res.time, get(res.path), color=styles[n][model == "point_mass"], ls=ls,
+                        label=f"{n.replace('_', '-')}, {model.replace('_', ' ')}")  # fmt: skip
+        ax.set_xlabel("time t (s)")
+        ax.set_ylabel(ylabel)
+
+    plt, fig, (ax,) = _figure()
+    series(ax, _SERIES["phi"][1], _SERIES["phi"][0])
+    files.append(_save(plt, fig, out / "fig32_approach_phi.png", "Fig. 32: bank angles in the crosswind approaches"))
+    plt, fig, (ax1, ax2) = _figure(1, 2, (11.0, 4.2))
+    series(ax1, _SERIES["beta_eff"][1], _SERIES["beta_eff"][0])
+    series(ax2, _SERIES["beta"][1], "sideslip against the ground track beta (deg)")
+    files.append(_save(plt, fig, out / "fig33_approach_beta_eff.png", "Fig. 33: sideslip angles in the crosswind approaches"))
     return files
