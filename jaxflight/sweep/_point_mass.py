@@ -1,0 +1,188 @@
+"""The point-mass model's open-loop task: a command schedule from a trim.
+
+``[maneuver] kind = "schedule"``: the aircraft is trimmed
+(:func:`jaxflight.point_mass.trim`) at the sample's ``[initial]`` condition in
+its mean wind, then flown with commands that follow a schedule over time::
+
+    [maneuver]
+    kind = "schedule"
+    interpolation = "linear"          # or "step" (each value held until the next time)
+    time = [0.0, 10.0, 12.0, 40.0]    # s, increasing, from 0
+    phi_deg = [0.0, 0.0, 30.0, 30.0]  # bank command, deg
+    delta_alpha_deg = [0, 0, 1, 1]    # angle-of-attack command, deg above the trim's
+    delta_thrust = [0, 0, 2000, 2000] # thrust command, N above the trim's
+
+Each of alpha, beta, phi (``*_deg``, deg) and thrust (N) is given absolute
+(``phi_deg``, ``thrust``) or as an offset from the trim's command
+(``delta_phi_deg``, ``delta_thrust``), or not at all (the trim's value held).
+``time = [0.0]`` with no commands holds the trim. Commands are held over
+each RK4 step (zero-order hold), evaluated at the step's start.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import jax
+import jax.numpy as jnp
+
+from jaxflight import point_mass as pm
+from jaxflight._numerics import safe_arcsin
+from jaxflight.sweep._config import Field, Locator, check_keys
+from jaxflight.sweep._tasks import Flight, Sample, Timing, as_dtype, register_task
+
+COMMANDS = {"alpha": math.pi / 180.0, "beta": math.pi / 180.0, "phi": math.pi / 180.0, "thrust": 1.0}
+"""Command fields and the factor from their TOML unit (deg, N) to SI."""
+
+INITIAL = {
+    "airspeed": Field("m/s", 30.0, 400.0, required=True, description="airspeed of the trim"),
+    "altitude": Field("m", 0.0, 15240.0, required=True, description="altitude of the trim"),
+    "gamma_deg": Field("deg", -30.0, 30.0, default=0.0, description="flight-path angle relative to the air"),
+    "heading_deg": Field("deg", -360.0, 720.0, description="course relative to the air at t = 0 (default 0)"),
+    "track_deg": Field("deg", -360.0, 720.0, description="ground track at t = 0: the heading is corrected for the mean wind"),
+    "bank_deg": Field("deg", -80.0, 80.0, description="bank angle of a trimmed turn (default: straight flight)"),
+}
+
+PARAMS = {
+    "mass": Field("kg", 1000.0, 50000.0, description="aircraft mass"),
+    "tau_alpha": Field("s", 0.01, 10.0, description="angle-of-attack lag time constant"),
+    "tau_beta": Field("s", 0.01, 10.0, description="sideslip lag time constant"),
+    "tau_phi": Field("s", 0.01, 10.0, description="bank-angle lag time constant"),
+    "cl_scale": Field("", 0.1, 10.0, description="factor on the lift-coefficient table"),
+    "cd_scale": Field("", 0.1, 10.0, description="factor on the drag-coefficient table"),
+    "cc_scale": Field("", 0.1, 10.0, description="factor on the side-force-coefficient table"),
+}
+
+STATE_UNITS = {
+    "V": "m/s", "gamma": "rad", "psi": "rad", "x": "m", "y": "m", "h": "m", "alpha": "rad", "beta": "rad", "phi": "rad",
+    "power": "percent",
+}  # fmt: skip
+
+
+def parse(document: dict, loc: Locator, duration: float) -> tuple:
+    """Validate ``[maneuver]`` (and heading/track of ``[initial]``) into
+    ``(interpolation, times, ((field, is_offset, values), ...))`` in SI."""
+    initial = document.get("initial", {})
+    if isinstance(initial, dict) and "heading_deg" in initial and "track_deg" in initial:
+        raise loc.error(("initial", "track_deg"), "give heading_deg (relative to the air) or track_deg (over the ground), not both")
+    table = {k: v for k, v in document["maneuver"].items() if k != "kind"}
+    keys = {"interpolation", "time"} | {f"{p}{c}{'_deg' if c != 'thrust' else ''}" for c in COMMANDS for p in ("", "delta_")}
+    check_keys(loc, ("maneuver",), table, keys, '[maneuver] kind = "schedule"')
+    interpolation = table.get("interpolation", "linear")
+    if interpolation not in ("linear", "step"):
+        raise loc.error(("maneuver", "interpolation"), f'must be "linear" or "step", got {interpolation!r}')
+    times = table.get("time", [0.0])
+    if not isinstance(times, list) or not times or not all(isinstance(t, (int, float)) and not isinstance(t, bool) for t in times):
+        raise loc.error(("maneuver", "time"), "must be a list of times in s, e.g. [0.0, 10.0, 20.0]")
+    times = [float(t) for t in times]
+    if times[0] != 0.0 or any(b <= a for a, b in zip(times, times[1:])) or not all(math.isfinite(t) for t in times):
+        raise loc.error(("maneuver", "time"), "must start at 0 s and increase strictly")
+    if times[-1] > duration:
+        raise loc.error(("maneuver", "time"), f"ends at {times[-1]:g} s, after the flight ([sweep] duration {duration:g} s)")
+    commands = []
+    for field, factor in COMMANDS.items():
+        suffix = "_deg" if field != "thrust" else ""
+        given = [k for k in (f"{field}{suffix}", f"delta_{field}{suffix}") if k in table]
+        if len(given) == 2:
+            raise loc.error(("maneuver", given[1]), f"give {given[0]} (absolute) or {given[1]} (offset from the trim), not both")
+        if not given:
+            continue
+        key = given[0]
+        values = table[key]
+        if not isinstance(values, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+            raise loc.error(("maneuver", key), f"must be a list of numbers ({'deg' if suffix else 'N'}), one per time")
+        if len(values) != len(times):
+            raise loc.error(("maneuver", key), f"has {len(values)} values for {len(times)} times")
+        if not all(math.isfinite(v) for v in values):
+            raise loc.error(("maneuver", key), "values must be finite")
+        if field == "thrust" and not key.startswith("delta_") and min(values) < 0:
+            raise loc.error(("maneuver", key), "thrust commands must be >= 0 N")
+        commands.append((field, key.startswith("delta_"), tuple(float(v) * factor for v in values)))
+    return interpolation, tuple(times), tuple(commands)
+
+
+def _schedule(interpolation: str, times: jnp.ndarray, values: jnp.ndarray, t: jnp.ndarray) -> jnp.ndarray:
+    if interpolation == "linear":
+        return jnp.interp(t, times, values)
+    k = jnp.clip(jnp.searchsorted(times, t, side="right") - 1, 0, times.shape[0] - 1)
+    return values[k]
+
+
+@functools.lru_cache(maxsize=2)
+def _default_params(dtype: str) -> pm.Params:
+    # built from the data files with NumPy checks: concrete, also when first asked for inside jit
+    with jax.ensure_compile_time_eval():
+        return pm.default_params(dtype)
+
+
+def _params(sample: Sample, dtype: str) -> pm.Params:
+    params = _default_params(dtype)
+    x = sample.inputs
+    changes = {name: x[f"params_{name}"] for name in ("mass", *pm.TAU_NAMES) if f"params_{name}" in x}
+    for table in ("cl", "cd", "cc"):
+        if f"params_{table}_scale" in x:
+            old = getattr(params, table)
+            changes[table] = old.replace(values=old.values * x[f"params_{table}_scale"])
+    return params.replace(**changes)
+
+
+def _heading(sample: Sample, airspeed, altitude, gamma):
+    """The air-relative course at t = 0: given, or the one whose ground track in
+    the mean wind is ``initial_track`` (the wind-correction angle)."""
+    x = sample.inputs
+    if "initial_track" not in x:
+        return x.get("initial_heading", jnp.zeros_like(airspeed))
+    track = x["initial_track"]
+    wind = jnp.asarray(sample.mean_wind(jnp.zeros_like(airspeed), jnp.stack([0.0 * altitude, 0.0 * altitude, -altitude])), airspeed.dtype)
+    cross = -wind[0] * jnp.sin(track) + wind[1] * jnp.cos(track)  # wind component to the right of the track
+    return track - safe_arcsin(cross / (airspeed * jnp.cos(gamma)))
+
+
+def fly(settings: tuple, sample: Sample, timing: Timing) -> Flight:
+    """Trim, then fly the command schedule (one aircraft)."""
+    interpolation, times, commands = settings
+    dtype = as_dtype(timing)
+    x = sample.inputs
+    params = _params(sample, timing.dtype)
+    airspeed, altitude, gamma = x["initial_airspeed"], x["initial_altitude"], x["initial_gamma"]
+    trim = pm.trim(
+        params, airspeed, altitude, gamma, bank=x.get("initial_bank"), heading=_heading(sample, airspeed, altitude, gamma),
+        wind=sample.mean_wind,
+    )  # fmt: skip
+    grid = jnp.asarray(times, dtype)
+    tables = {field: (offset, jnp.asarray(values, dtype)) for field, offset, values in commands}
+
+    def command(t, state):
+        del state
+        out = {}
+        for field in COMMANDS:
+            base = getattr(trim.command, field)
+            if field in tables:
+                offset, values = tables[field]
+                value = _schedule(interpolation, grid, values, t)
+                out[field] = base + value if offset else value
+            else:
+                out[field] = base
+        return pm.Command(**out)
+
+    traj = pm.simulate(
+        params, trim.state, command, n_steps=timing.n_steps, dt=timing.dt, wind=sample.wind, save_every=timing.save_every,
+        checkpoint=None, check_envelope=False,
+    )  # fmt: skip
+
+    def at(state, t):
+        load = pm.outputs(params, state, trim.command, sample.wind, t).load_factor
+        return load, pm.envelope_status(params, state, sample.wind, t)
+
+    load_factor, envelope = jax.vmap(at)(traj.state, traj.time)
+    return Flight(
+        time=traj.time, state={name: getattr(traj.state, name) for name in STATE_UNITS}, load_factor=load_factor,
+        envelope=envelope, status=traj.status, status_time=traj.status_time, trim_status=trim.status.astype(jnp.int32),
+    )  # fmt: skip
+
+
+register_task(
+    "schedule", fly, model="point_mass", parse=parse, initial=INITIAL, params=PARAMS, state_units=STATE_UNITS,
+    description="point-mass model: trim, then an open-loop command schedule (alpha, beta, phi, thrust over time)",
+)  # fmt: skip

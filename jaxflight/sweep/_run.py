@@ -1,0 +1,342 @@
+"""Drawing samples, flying them in sharded chunks, and the per-sample metrics.
+
+Sample ``i`` draws every input from ``fold_in(key(seed), i)`` (each input
+from its own key, folded in by a hash of its column name), so its numbers do
+not depend on the chunk it falls in, the chunk size, the device count or on
+the other inputs of the file. A chunk of sample indices is padded to a
+multiple of the device count (the padding samples are flown and dropped),
+sharded over all of ``jax.devices()`` along a 1-D mesh, and flown with one
+``jit(vmap(...))``, with the calm-air nominal flight as one more row (the
+deviations refer to it); every sample's arithmetic is the same whatever its
+neighbours, so results are identical for any chunk size and device count.
+Several hosts: start each with ``jax.distributed.initialize()`` on a
+shared folder; all of them fly every chunk's shards and process 0 writes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+import zlib
+from pathlib import Path
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import AxisType, NamedSharding
+from jax.sharding import PartitionSpec as P
+
+import jaxflight
+from jaxflight.status import Status
+from jaxflight.sweep import _store
+from jaxflight.sweep._config import TURBULENCE_FIELDS, WIND_FIELDS, Sweep
+from jaxflight.sweep._tasks import Flight, Sample, Timing, get_task
+from jaxflight.wind import Wind, dryden_low_altitude, dryden_medium_high_altitude
+
+Progress = Callable[[int, int, int, float], None]
+"""``progress(done, total, flown, elapsed)``: samples done (also by earlier runs),
+samples in the sweep, samples flown by this run, its seconds so far."""
+
+
+def _fold(key: jax.Array, name: str) -> jax.Array:
+    return jax.random.fold_in(key, zlib.crc32(name.encode()) & 0x7FFFFFFF)
+
+
+def _timing(sweep: Sweep) -> Timing:
+    return Timing(sweep.duration, sweep.dt, sweep.n_steps, sweep.save_every, sweep.dtype)
+
+
+def _mean_wind(sweep: Sweep, inputs: dict, air: jnp.ndarray) -> Wind:
+    speed, direction, down = inputs["wind_speed"] * air, inputs["wind_direction_from"], inputs["wind_down"] * air
+    shear = sweep.input("wind_shear_exponent")
+    if shear.kind == "fixed" and shear.a == 0.0:  # no shear: no power law to evaluate at every step
+        return Wind.constant(north=-speed * jnp.cos(direction), east=-speed * jnp.sin(direction), down=down)
+    return Wind.shear(
+        speed, direction, reference_altitude=inputs["wind_reference_altitude"], exponent=inputs["wind_shear_exponent"], down=down
+    )
+
+
+def draw(sweep: Sweep, index: jnp.ndarray) -> Sample:
+    """Sample ``index``'s inputs and wind (traceable; ``vmap`` over indices).
+
+    A negative index is the nominal flight: every input at its nominal value
+    (fixed, midpoint or mean) in calm air (no mean wind, no turbulence).
+    """
+    dtype = jnp.dtype(sweep.dtype)
+    key = jax.random.fold_in(jax.random.key(sweep.seed), jnp.maximum(index, 0))
+    nominal = index < 0
+    inputs = {name: jnp.where(nominal, jnp.asarray(dist.nominal, dtype), dist.draw(_fold(key, name), dtype)) for name, dist in sweep.inputs}
+    air = jnp.where(nominal, 0.0, 1.0).astype(dtype)  # calm air for the nominal flight
+    mean = _mean_wind(sweep, inputs, air)
+    wind = mean
+    if sweep.turbulence is not None:
+        altitude, airspeed = inputs["initial_altitude"], inputs["initial_airspeed"]
+        if sweep.turbulence.form == "low_altitude":
+            sigma, length = dryden_low_altitude(altitude, inputs["turbulence_wind_speed_6m"])
+        else:
+            sigma, length = dryden_medium_high_altitude(inputs["turbulence_sigma"])
+        heading = inputs.get("initial_track", inputs.get("initial_heading", jnp.zeros((), dtype)))
+        gust = Wind.dryden(
+            _fold(key, "turbulence"), duration=sweep.duration, airspeed=airspeed, sigma=sigma * air, length=length,
+            dt=sweep.turbulence.dt, heading=heading,
+        )  # fmt: skip
+        wind = mean + gust
+    return Sample(index=index, inputs=inputs, wind=wind, mean_wind=mean, key=_fold(key, "task"))
+
+
+def metrics(flight: Flight, nominal_xy: jnp.ndarray, trajectory_every: int) -> dict:
+    """Per-sample results from its saved states (one sample; ``vmap`` for many).
+
+    The flight ends at touchdown, the first saved state at or below h = 0
+    (found between saved states by linear interpolation), or at the end.
+    Metrics use the states up to then: minimum altitude, largest horizontal
+    distance from the nominal flight at the same time, peak load factor. The
+    status is the trim's if it failed, else the first envelope or rollout
+    problem before the end (with its time).
+    """
+    t, h = flight.time, flight.state["h"]
+    n = t.shape[0]
+    steps = jnp.arange(n)
+    below = (h <= 0.0) & (steps > 0)
+    touched = jnp.any(below)
+    i = jnp.where(touched, jnp.argmax(below), n - 1)
+    j = jnp.maximum(i - 1, 0)
+    drop = h[j] - h[i]  # > 0 across a touchdown, unless the flight started on the ground
+    frac = jnp.where(touched & (drop > 0), h[j] / jnp.where(drop > 0, drop, 1.0), 1.0)
+
+    def at_end(v):
+        return v[j] + frac * (v[i] - v[j])
+
+    end_time = at_end(t)
+    inflight = steps < jnp.where(touched, i, n)
+    dx, dy = flight.state["x"] - nominal_xy[:, 0], flight.state["y"] - nominal_xy[:, 1]
+    deviation = jnp.sqrt(dx * dx + dy * dy)
+    lowest = jnp.min(jnp.where(inflight, h, jnp.inf))
+    env_bad = inflight & (flight.envelope != Status.OK)
+    env_first = jnp.argmax(env_bad)
+    env_time = jnp.where(jnp.any(env_bad), t[env_first], jnp.inf)
+    roll_time = jnp.where((flight.status != Status.OK) & (flight.status_time <= end_time), flight.status_time, jnp.inf)
+    trim_bad = flight.trim_status != Status.OK
+    status = jnp.where(
+        trim_bad, flight.trim_status,
+        jnp.where(roll_time <= env_time, jnp.where(jnp.isfinite(roll_time), flight.status, Status.OK), flight.envelope[env_first]),
+    ).astype(jnp.int32)  # fmt: skip
+    status_time = jnp.where(trim_bad, 0.0, jnp.minimum(roll_time, env_time))
+    out = {
+        "status": status,
+        "status_time": jnp.where(jnp.isfinite(status_time), status_time, jnp.nan).astype(t.dtype),
+        "trim_status": flight.trim_status.astype(jnp.int32),
+        "touchdown": touched,
+        "end_time": end_time,
+        "min_altitude": jnp.where(touched, jnp.minimum(lowest, 0.0), lowest),
+        "max_deviation": jnp.max(jnp.where(inflight, deviation, -jnp.inf)),
+        "peak_load_factor": jnp.max(jnp.where(inflight, flight.load_factor, -jnp.inf)),
+    }
+    out.update({f"final_{name}": at_end(v) for name, v in flight.state.items()})
+    out.update({f"trajectory_{name}": flight.state[name][::trajectory_every] for name in ("x", "y", "h")})
+    return out
+
+
+RESULT_COLUMNS = {
+    "index": ("", "sample index (its draws come from fold_in(key(seed), index))"),
+    "status": ("", "jaxflight.Status code: 0 ok, 1 non-finite, 2 left the envelope, 3 trim not converged, 4 trim control limit"),
+    "status_time": ("s", "time the status was set (NaN if ok; 0 for a failed trim)"),
+    "trim_status": ("", "jaxflight.Status code of the initial trim"),
+    "touchdown": ("", "true if the flight reached h = 0"),
+    "end_time": ("s", "touchdown time, or the duration"),
+    "min_altitude": ("m", "lowest altitude until the end (0 at touchdown)"),
+    "max_deviation": ("m", "largest horizontal distance from the calm-air nominal flight at the same time, until the end"),
+    "peak_load_factor": ("g", "largest normal load factor until the end"),
+}
+
+
+def columns(sweep: Sweep) -> dict[str, dict[str, str]]:
+    """Column name -> {"unit", "description"} of the results."""
+    task = get_task(sweep.model, sweep.maneuver)
+    cols = {name: {"unit": unit, "description": text} for name, (unit, text) in RESULT_COLUMNS.items()}
+    tables = {"initial": task.initial, "params": task.params, "wind": WIND_FIELDS, "turbulence": TURBULENCE_FIELDS}
+    for name, dist in sweep.inputs:
+        section, key = name.split("_", 1)
+        spec = tables[section].get(key) or tables[section].get(f"{key}_deg")
+        unit = "rad" if spec.unit == "deg" else spec.unit
+        cols[name] = {"unit": unit, "description": f"drawn input: {spec.description} ({dist.describe(spec.unit)} in the file)"}
+    for name, unit in task.state_units.items():
+        cols[f"final_{name}"] = {"unit": unit, "description": f"state {name} at touchdown (interpolated) or at the end"}
+    for name in ("x", "y", "h"):
+        what = {"x": "north position", "y": "east position", "h": "altitude"}[name]
+        cols[f"trajectory_{name}"] = {"unit": "m", "description": f"{what} at trajectory_time (one row per sample)"}
+    return cols
+
+
+def manifest(sweep: Sweep) -> dict:
+    """The results folder's manifest for ``sweep``."""
+    n_saved = sweep.n_steps // sweep.save_every
+    every = sweep.trajectory_every
+    times = [k * sweep.save_every * sweep.dt for k in range(0, n_saved + 1, every)]
+    return {
+        "format": _store.FORMAT, "name": sweep.name, "digest": sweep.digest, "sweep": sweep.identity(), "source": sweep.source,
+        "samples": sweep.samples, "chunk_size": sweep.chunk_size, "n_chunks": sweep.n_chunks, "columns": columns(sweep),
+        "trajectory_time": times, "jaxflight_version": jaxflight.__version__,
+    }  # fmt: skip
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """What :func:`run` would do (``str(plan)`` describes it).
+
+    Attributes:
+        sweep: the sweep.
+        devices: the devices the chunks are sharded over (descriptions).
+        chunk_batch: rows flown per full chunk: its samples, the nominal flight, and padding to a multiple of the devices.
+        done: chunks already done in the output folder (when given).
+        out: the output folder, or None.
+    """
+
+    sweep: Sweep
+    devices: tuple[str, ...]
+    chunk_batch: int
+    done: tuple[int, ...]
+    out: str | None
+
+    def __str__(self) -> str:
+        s = self.sweep
+        task = get_task(s.model, s.maneuver)
+        lines = [
+            f"sweep {s.name!r} ({s.source or 'no file'}; identity {s.digest})",
+            f"  model {s.model}, task {s.maneuver!r}: {task.description}",
+            f"  {s.samples:,} samples, seed {s.seed}; {s.duration:g} s at dt {s.dt:g} s ({s.n_steps:,} RK4 steps each), {s.dtype}",
+            f"  {s.n_chunks:,} chunks of {s.chunk_size:,} ({self.chunk_batch:,} flown per chunk) over {len(self.devices)} device(s): "
+            + ", ".join(self.devices),
+            f"  metrics from states every {s.sample_interval:g} s; trajectories stored every {s.trajectory_interval:g} s",
+            "  inputs:",
+        ]
+        cols = columns(s)
+        for name, dist in s.inputs:
+            unit = cols[name]["unit"]
+            shown = dist.scaled(180.0 / math.pi).describe("deg") if unit == "rad" else dist.describe(unit)
+            lines.append(f"    {name:32s} {shown}")
+        if s.turbulence is not None:
+            lines.append(f"  turbulence: Dryden, {s.turbulence.form.replace('_', ' ')} form, grid {s.turbulence.dt:g} s")
+        if self.out is not None:
+            state = f"{len(self.done)} of {s.n_chunks} chunks already done" if self.done else "nothing done yet"
+            lines.append(f"  output {self.out}: {state}")
+        return "\n".join(lines)
+
+
+def _check_dtype(sweep: Sweep) -> None:
+    if sweep.dtype == "float64" and not jax.config.jax_enable_x64:
+        raise ValueError(
+            "this sweep computes in float64 but JAX is in 32-bit mode: call jax.config.update('jax_enable_x64', True) "
+            "first, or use sweep.replace(dtype='float32') (--float32)"
+        )
+
+
+def plan(sweep: Sweep, out: str | Path | None = None) -> Plan:
+    """The plan of :func:`run` for ``sweep`` (and what ``out`` holds already), without flying anything."""
+    get_task(sweep.model, sweep.maneuver)
+    n = jax.device_count()
+    done: tuple[int, ...] = ()
+    if out is not None:
+        old = _store.read_manifest(Path(out))
+        if old is not None and old.get("digest") == sweep.digest:
+            done = tuple(_store.completed_chunks(Path(out), old["n_chunks"]))
+    devices = tuple(f"{d.platform}:{d.id}" for d in jax.devices())
+    return Plan(sweep=sweep, devices=devices, chunk_batch=_padded(sweep.chunk_size, n), done=done, out=None if out is None else str(out))
+
+
+def _to_host(tree):
+    if jax.process_count() == 1:
+        return jax.device_get(tree)
+    from jax.experimental import multihost_utils
+
+    return multihost_utils.process_allgather(tree, tiled=True)
+
+
+NOMINAL_FIELDS = ("x", "y", "h", "psi")
+"""State fields of the nominal flight kept in ``nominal.npz`` (with its time)."""
+
+
+def chunk_function(sweep: Sweep) -> Callable:
+    """The jitted flight of a chunk: ``indices -> (columns, nominal)``.
+
+    The last index must be -1, the nominal flight, flown in the same batch
+    (one compiled program for both); its trajectory is what each sample's
+    deviation is measured from, and it is returned as ``nominal`` (time and
+    the :data:`NOMINAL_FIELDS` at the saved times).
+    """
+    task = get_task(sweep.model, sweep.maneuver)
+    timing = _timing(sweep)
+
+    @jax.jit
+    def fly_chunk(indices):
+        samples = jax.vmap(lambda i: draw(sweep, i))(indices)
+        flights = jax.vmap(lambda sample: task.fly(sweep.settings, sample, timing))(samples)
+        nominal = {"time": flights.time[-1], **{k: flights.state[k][-1] for k in NOMINAL_FIELDS if k in flights.state}}
+        nominal_xy = jnp.stack([nominal["x"], nominal["y"]], axis=-1)
+        values = jax.vmap(metrics, in_axes=(0, None, None))(flights, nominal_xy, sweep.trajectory_every)
+        return {"index": indices, **samples.inputs, **values}, nominal
+
+    return fly_chunk
+
+
+def _padded(count: int, n_devices: int) -> int:
+    """Rows flown for a chunk of ``count`` samples: room for the nominal flight, a multiple of the devices."""
+    return -(-(count + 1) // n_devices) * n_devices
+
+
+def run(sweep: Sweep, out: str | Path, *, resume: bool = False, progress: Progress | None = None) -> Path:
+    """Fly the sweep into the folder ``out``, chunk by chunk, and summarise it.
+
+    Args:
+        sweep: the :class:`Sweep` (:func:`jaxflight.sweep.load_sweep`).
+        out: the results folder: new or empty, or (with ``resume``) one
+            holding this sweep's unfinished results.
+        resume: continue an interrupted run: chunks whose files exist are
+            kept and skipped.
+        progress: called after each chunk (see :data:`Progress`).
+
+    Returns:
+        ``out``. Read it with :func:`jaxflight.sweep.load`.
+
+    A folder holding another sweep's results (or other files, or this
+    sweep's results without ``resume``) raises
+    :class:`~jaxflight.sweep.SweepFolderError` before anything is written.
+    """
+    _check_dtype(sweep)
+    out = Path(out)
+    writer = jax.process_index() == 0
+    spec = manifest(sweep)
+    done = set(_store.open_folder(out, spec, resume=resume, writer=writer))
+    devices = jax.devices()
+    mesh = jax.make_mesh((len(devices),), ("batch",), axis_types=(AxisType.Auto,))
+    batch = NamedSharding(mesh, P("batch"))
+    fly_chunk = chunk_function(sweep)
+
+    start, flown = time.perf_counter(), 0
+    n_done = sum(min(sweep.chunk_size, sweep.samples - c * sweep.chunk_size) for c in done)
+    for chunk in range(sweep.n_chunks):
+        if chunk in done:
+            continue
+        first = chunk * sweep.chunk_size
+        count = min(sweep.chunk_size, sweep.samples - first)
+        padded = _padded(count, len(devices))
+        indices = np.arange(first, first + padded, dtype=np.int32)
+        indices[-1] = -1  # the nominal flight
+        result, nominal = _to_host(fly_chunk(jax.make_array_from_callback((padded,), batch, lambda idx: indices[idx])))
+        arrays = {name: np.asarray(v)[:count] for name, v in result.items()}
+        arrays["index"] = arrays["index"].astype(np.int64)
+        if writer:
+            if not (out / _store.NOMINAL).exists():
+                _store.write_npz(out / _store.NOMINAL, {k: np.asarray(v) for k, v in nominal.items()})
+            _store.write_npz(_store.chunk_path(out, chunk), arrays)
+        flown += count
+        n_done += count
+        if progress is not None:
+            progress(n_done, sweep.samples, flown, time.perf_counter() - start)
+    if writer:
+        from jaxflight.sweep._summary import write_summary
+
+        write_summary(out, _store.load(out))
+    return out
