@@ -145,6 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--atmosphere", choices=("stevens_lewis", "isa1976"), default="stevens_lewis")
     fly.add_argument("--float32", action="store_true", help="compute in float32 (default float64)")
     fly.set_defaults(run=_fly)
+    from jaxflight.sweep._cli import add_parser as add_sweep_parser  # the sweep command
+    add_sweep_parser(sub)
     return parser
 
 

@@ -4,7 +4,8 @@ Sample ``i`` draws every input from ``fold_in(key(seed), i)`` (each input
 from its own key, folded in by a hash of its column name), so its numbers do
 not depend on the chunk it falls in, the chunk size, the device count or on
 the other inputs of the file. A chunk of sample indices is padded to a
-multiple of the device count (the padding samples are flown and dropped),
+multiple of the device count (the padding samples are flown and dropped;
+the last chunk is padded to the others' size, so that one program serves all),
 sharded over all of ``jax.devices()`` along a 1-D mesh, and flown with one
 ``jit(vmap(...))``, with the calm-air nominal flight as one more row (the
 deviations refer to it); every sample's arithmetic is the same whatever its
@@ -37,7 +38,8 @@ from jaxflight.wind import Wind, dryden_low_altitude, dryden_medium_high_altitud
 
 Progress = Callable[[int, int, int, float], None]
 """``progress(done, total, flown, elapsed)``: samples done (also by earlier runs),
-samples in the sweep, samples flown by this run, its seconds so far."""
+samples in the sweep, samples flown by this run, its seconds so far. Called
+once before the first chunk (``flown = 0``) and after each chunk."""
 
 
 def _fold(key: jax.Array, name: str) -> jax.Array:
@@ -314,17 +316,21 @@ def run(sweep: Sweep, out: str | Path, *, resume: bool = False, progress: Progre
     batch = NamedSharding(mesh, P("batch"))
     fly_chunk = chunk_function(sweep)
 
+    # every chunk, the last too, is flown with the same number of rows: one compiled
+    # program (compiling costs as much as flying a chunk on a CPU)
+    rows = _padded(sweep.chunk_size, len(devices))
     start, flown = time.perf_counter(), 0
     n_done = sum(min(sweep.chunk_size, sweep.samples - c * sweep.chunk_size) for c in done)
+    if progress is not None:
+        progress(n_done, sweep.samples, 0, 0.0)
     for chunk in range(sweep.n_chunks):
         if chunk in done:
             continue
         first = chunk * sweep.chunk_size
         count = min(sweep.chunk_size, sweep.samples - first)
-        padded = _padded(count, len(devices))
-        indices = np.arange(first, first + padded, dtype=np.int32)
+        indices = np.arange(first, first + rows, dtype=np.int32)
         indices[-1] = -1  # the nominal flight
-        result, nominal = _to_host(fly_chunk(jax.make_array_from_callback((padded,), batch, lambda idx: indices[idx])))
+        result, nominal = _to_host(fly_chunk(jax.make_array_from_callback((rows,), batch, lambda idx: indices[idx])))
         arrays = {name: np.asarray(v)[:count] for name, v in result.items()}
         arrays["index"] = arrays["index"].astype(np.int64)
         if writer:

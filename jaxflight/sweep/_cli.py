@@ -1,0 +1,116 @@
+"""``jaxflight sweep FILE --out DIR``: run a sweep file from the command line."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from typing import TextIO
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive whole number, got {text}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive whole number, got {text}")
+    return value
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register the ``sweep`` command on the ``jaxflight`` command's subparsers."""
+    sweep = subparsers.add_parser(
+        "sweep", help="fly a Monte-Carlo sweep defined in a TOML file (examples in sweeps/) and store its results",
+        description="Fly the samples of a sweep file in chunks over every device JAX sees, writing each chunk's results "
+        "to DIR as it completes (read them with jaxflight.sweep.load(DIR)), then a summary and plots.",
+    )  # fmt: skip
+    sweep.add_argument("file", help="the sweep definition (TOML)")
+    sweep.add_argument("--out", metavar="DIR", help="the results folder: new or empty, or this sweep's with --resume")
+    sweep.add_argument("--resume", action="store_true", help="continue an interrupted run in DIR (keeps its finished chunks)")
+    sweep.add_argument("--samples", type=_positive_int, metavar="N", help="number of samples (overrides the file)")
+    sweep.add_argument("--chunk-size", type=_positive_int, metavar="N", help="samples per chunk (overrides the file)")
+    sweep.add_argument("--dry-run", action="store_true", help="print the plan (inputs, chunks, devices) and fly nothing")
+    sweep.add_argument("--float32", action="store_true", help="compute in float32 (default: the file's dtype, float64 if not set)")
+    sweep.set_defaults(run=run_command)
+    return sweep
+
+
+class ProgressBar:
+    """A one-line progress bar on a stream: samples done, samples per second, time left.
+
+    The rate counts the samples this run flew after its first chunk (which
+    includes compiling), once there is such a chunk.
+    """
+
+    def __init__(self, stream: TextIO = sys.stderr, width: int = 28, header: str = ""):
+        self.stream, self.width, self.header = stream, width, header
+        self._first: tuple[int, float] | None = None
+
+    def __call__(self, done: int, total: int, flown: int, elapsed: float) -> None:
+        if self.header:
+            self.stream.write(self.header + "\n")
+            self.header = ""
+        filled = int(self.width * done / total)
+        bar = "#" * filled + "-" * (self.width - filled)
+        if flown == 0:
+            self.stream.write(f"\r[{bar}] {done:,}/{total:,} samples  (compiling, then the first chunk)")
+            self.stream.flush()
+            return
+        if self._first is None:
+            self._first = (flown, elapsed)
+            rate = flown / elapsed if elapsed > 0 else math.inf
+        else:
+            n, t = flown - self._first[0], elapsed - self._first[1]
+            rate = n / t if t > 0 else math.inf
+        left = (total - done) / rate if rate > 0 else math.inf
+        self.stream.write(f"\r[{bar}] {done:,}/{total:,} samples  {rate:,.0f} samples/s  {_clock(left)} left" + " " * 16)
+        if done >= total:
+            self.stream.write(f"\n{flown:,} samples flown in {_clock(elapsed)}\n")
+        self.stream.flush()
+
+
+def _clock(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "--:--"
+    seconds = round(seconds)
+    h, rest = divmod(seconds, 3600)
+    return f"{h}:{rest // 60:02d}:{rest % 60:02d}" if h else f"{rest // 60:d}:{rest % 60:02d}"
+
+
+def run_command(args: argparse.Namespace) -> int:
+    """The ``sweep`` command (errors in the file or the folder raise ValueError: printed, exit 2)."""
+    import jax
+
+    if not args.float32:
+        jax.config.update("jax_enable_x64", True)  # float64 sweeps need it; float32 sweeps are unaffected
+
+    from jaxflight import sweep as sw
+    from jaxflight.status import describe
+
+    sweep = sw.load_sweep(args.file)
+    changes = {"samples": args.samples, "chunk_size": args.chunk_size, "dtype": "float32" if args.float32 else None}
+    sweep = sweep.replace(**{k: v for k, v in changes.items() if v is not None})
+    if args.dry_run:
+        print(sw.plan(sweep, args.out))
+        return 0
+    if args.out is None:
+        print("jaxflight sweep: give the results folder with --out DIR (or --dry-run to see the plan)", file=sys.stderr)
+        return 2
+    plan = sw.plan(sweep, args.out)
+    header = (
+        f"jaxflight sweep: {sweep.name!r}, {sweep.samples:,} samples in {sweep.n_chunks:,} chunks over "
+        f"{len(plan.devices)} device(s) -> {args.out}" + (f" ({len(plan.done)} chunks already done)" if plan.done else "")
+    )
+    start = time.perf_counter()
+    sw.run(sweep, args.out, resume=args.resume, progress=ProgressBar(sys.stderr, header=header))
+    results = sw.load(args.out)
+    counts = sw.summarize(results)["status"]
+    print(f"{results.samples:,} samples in {args.out} ({time.perf_counter() - start:.1f} s); status: "
+          + ", ".join(f"{n:,} {name}" for name, n in counts.items()))  # fmt: skip
+    failed = [code for code in (1, 2, 3, 4) if (results["status"] == code).any()]
+    for code in failed:
+        print(f"  status {code}: {describe(code)}")
+    print(f"summary: {args.out}/summary.json, {args.out}/endpoints.png, {args.out}/envelope.png")
+    return 0
