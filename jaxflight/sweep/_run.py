@@ -8,8 +8,14 @@ multiple of the device count (the padding samples are flown and dropped;
 the last chunk is padded to the others' size, so that one program serves all),
 sharded over all of ``jax.devices()`` along a 1-D mesh, and flown with one
 ``jit(vmap(...))``, with the calm-air nominal flight as one more row (the
-deviations refer to it); every sample's arithmetic is the same whatever its
-neighbours, so results are identical for any chunk size and device count.
+deviations refer to it). Every sample's arithmetic is the same whatever its
+neighbours, so results are identical for any chunk size and for any number
+of devices from two up. One device against several differs in the last bits
+(measured: at most a few ulp, about 1e-13 m in position after 30 s): XLA
+compiles a program for several devices through another pipeline than one
+for a single device (the same happens with ``shard_map`` and ``pmap``; its
+fused multiply-adds fall differently), and only per-device executables,
+compiled once per device, would avoid it.
 Several hosts: start each with ``jax.distributed.initialize()`` on a
 shared folder; all of them fly every chunk's shards and process 0 writes.
 """

@@ -1,0 +1,317 @@
+"""Sweeps: definitions and their errors, sampling, metrics, and runs that give
+the same numbers on 1 or 4 devices, for any chunk size, and after a SIGKILL.
+
+The runs are ``jaxflight sweep`` subprocesses (forced host devices must be set
+before JAX starts), sharing a persistent compilation cache so that the runs
+of one program compile it once. Expected metric values are computed here by
+hand from the saved states, not by the sweep code.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxflight import Status, cli
+from jaxflight import sweep as sw
+from jaxflight.sweep._run import metrics
+
+ROOT = Path(__file__).resolve().parent.parent
+DEMO = ROOT / "sweeps" / "demo_gusty_approach.toml"
+REFERENCE_SAMPLES = 480  # 30 chunks of 16
+
+
+@pytest.fixture(scope="module")
+def env(tmp_path_factory):
+    """The environment of the subprocesses: this one's (XLA flags of conftest) and a shared compilation cache."""
+    cache = tmp_path_factory.mktemp("jax-cache")
+    return {
+        **os.environ, "JAX_COMPILATION_CACHE_DIR": str(cache), "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
+        "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": "0",
+    }  # fmt: skip
+
+
+def sweep_command(*args: str) -> list[str]:
+    return [sys.executable, "-m", "jaxflight.cli", "sweep", *args]
+
+
+def tree_digest(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory, env):
+    """The demo sweep, 480 samples, uninterrupted, one device, the file's chunk size (16)."""
+    out = tmp_path_factory.mktemp("runs") / "reference"
+    done = subprocess.run(
+        sweep_command(str(DEMO), "--out", str(out), "--samples", str(REFERENCE_SAMPLES)), env=env, capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    assert "samples/s" in done.stderr and "left" in done.stderr  # the progress bar
+    return out
+
+
+# --- definitions and their errors ---------------------------------------------
+
+
+def test_examples_load_and_plan():
+    for path in sorted((ROOT / "sweeps").glob("*.toml")):
+        sweep = sw.load_sweep(path)
+        text = str(sw.plan(sweep))
+        assert sweep.name in text and f"{sweep.n_chunks:,} chunks" in text and "device" in text
+    approach = sw.load_sweep(ROOT / "sweeps" / "crosswind_approach.toml")
+    assert approach.input("initial_gamma").a == pytest.approx(np.radians(-3.0))  # degrees only in the file
+    speed = approach.input("wind_speed")
+    assert (speed.kind, speed.a, speed.b) == ("uniform", 0.0, 15.0)
+
+
+GOOD = """[sweep]
+model = "point_mass"
+samples = 10
+duration = 2.0
+
+[initial]
+airspeed = 150.0
+altitude = 1000.0
+
+[wind]
+speed = { distribution = "uniform", low = 0.0, high = 10.0 }
+
+[maneuver]
+kind = "schedule"
+time = [0.0, 1.0]
+phi_deg = [0.0, 10.0]
+"""
+
+
+def line_of(text: str, needle: str) -> int:
+    return next(i for i, line in enumerate(text.splitlines(), start=1) if needle in line)
+
+
+@pytest.mark.parametrize(
+    "old, new, needle, words",
+    [
+        ('high = 10.0 }', 'high = 10.0', "speed = {", ["not valid TOML", "line"]),
+        ("altitude = 1000.0", "altitude = 1000.0\nmach = 0.5", "mach =", ["[initial] mach", "unknown field", "airspeed"]),
+        ("low = 0.0, high = 10.0", "low = -2.0, high = 10.0", "speed = {", ["[wind] speed", "bound -2 m/s", "[0, 200]"]),
+        ("airspeed = 150.0", 'airspeed = "fast"', "airspeed =", ["[initial] airspeed", "number in m/s", "text"]),
+        ("phi_deg = [0.0, 10.0]", "phi_deg = [0.0]", "phi_deg", ["[maneuver] phi_deg", "1 values for 2 times"]),
+        ('kind = "schedule"', 'kind = "loop"', "kind =", ["[maneuver] kind", "unknown task 'loop'", "schedule"]),
+        ("samples = 10", "samples = 0", "samples =", ["[sweep] samples", "within [1,"]),
+        ('speed = { distribution = "uniform", low = 0.0, high = 10.0 }', 'speed = { distribution = "normal", mean = 5.0, std = 2.0 }',
+         "speed = {", ["[wind] speed", "leaves the allowed range"]),
+    ],
+    ids=["malformed", "unknown-field", "negative-wind-bound", "wrong-type", "list-length", "unknown-task", "zero-samples", "normal-range"],
+)  # fmt: skip
+def test_bad_definitions_name_the_line_and_field(tmp_path, old, new, needle, words):
+    text = GOOD.replace(old, new)
+    assert text != GOOD
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(sw.SweepConfigError) as err:
+        sw.load_sweep(path)
+    message = str(err.value)
+    assert str(path) in message
+    for word in words:
+        assert word in message, message
+    if words[0] != "not valid TOML":  # tomllib gives its own position
+        assert f"{path}:{line_of(text, needle)}:" in message
+
+
+def test_the_good_definition_loads():
+    sweep = sw.parse_sweep(GOOD, "good.toml")
+    assert sweep.samples == 10 and sweep.n_steps == 200 and sweep.save_every == 10
+    assert sweep.settings == ("linear", (0.0, 1.0), (("phi", False, (0.0, np.radians(10.0))),))
+
+
+# --- sampling ------------------------------------------------------------------
+
+
+def test_each_sample_draws_from_its_own_index():
+    sweep = sw.load_sweep(DEMO)
+    draw = jax.jit(jax.vmap(lambda i: sw.draw(sweep, i).inputs))
+    batch, alone = draw(jnp.arange(3, 9)), draw(jnp.array([7]))
+    for name in batch:
+        np.testing.assert_array_equal(np.asarray(batch[name])[4], np.asarray(alone[name])[0])
+    assert len(set(np.asarray(batch["wind_speed"]).tolist())) == 6
+    speed = np.asarray(batch["wind_speed"])
+    assert np.all((speed >= 0.0) & (speed <= 12.0))
+    other = jax.jit(jax.vmap(lambda i: sw.draw(sweep.replace(seed=43), i).inputs))(jnp.arange(3, 9))
+    assert not np.any(np.asarray(other["wind_speed"]) == speed)
+
+
+# --- metrics from saved states ------------------------------------------------
+
+
+def flight(h, x, load, envelope, status=Status.OK, status_time=np.nan, trim_status=Status.OK):
+    n = len(h)
+    as_array = lambda v: jnp.asarray(np.asarray(v, float))  # noqa: E731
+    return sw.Flight(
+        time=as_array(np.arange(n) * 1.0), state={"x": as_array(x), "y": as_array(np.zeros(n)), "h": as_array(h)},
+        load_factor=as_array(load), envelope=jnp.asarray(envelope, jnp.int32), status=jnp.int32(status),
+        status_time=jnp.asarray(status_time, float), trim_status=jnp.int32(trim_status),
+    )  # fmt: skip
+
+
+def test_metrics_end_at_touchdown():
+    # h crosses 0 between t = 2 s (h = 4) and t = 3 s (h = -12): at t = 2.25 s
+    f = flight(
+        h=[20.0, 12.0, 4.0, -12.0, -30.0], x=[0.0, 100.0, 200.0, 300.0, 400.0], load=[1.0, 1.2, 1.1, 5.0, 7.0], envelope=[0, 0, 0, 2, 2]
+    )
+    nominal = jnp.asarray([[0.0, 0.0], [90.0, 0.0], [180.0, 0.0], [270.0, 0.0], [360.0, 0.0]])
+    m = jax.tree.map(np.asarray, metrics(f, nominal, 2))
+    assert bool(m["touchdown"]) and float(m["end_time"]) == pytest.approx(2.25)
+    assert float(m["final_x"]) == pytest.approx(225.0) and float(m["final_h"]) == pytest.approx(0.0, abs=1e-12)
+    assert float(m["min_altitude"]) == 0.0
+    assert float(m["max_deviation"]) == pytest.approx(20.0)  # at t = 2 s; not the 30 m and 40 m after touchdown
+    assert float(m["peak_load_factor"]) == pytest.approx(1.2)  # the 5 g and 7 g below ground are not counted
+    assert int(m["status"]) == Status.OK  # leaving the envelope below ground is not a failure
+    np.testing.assert_array_equal(m["trajectory_h"], [20.0, 4.0, -30.0])
+
+
+def test_metrics_status_is_the_first_problem_before_the_end():
+    f = flight(h=[20.0, 19.0, 18.0, 17.0], x=[0.0] * 4, load=[1.0] * 4, envelope=[0, 0, 2, 2], status=Status.NONFINITE, status_time=3.0)
+    m = metrics(f, jnp.zeros((4, 2)), 1)
+    assert int(m["status"]) == Status.LEFT_ENVELOPE and float(m["status_time"]) == 2.0
+    assert not bool(m["touchdown"]) and float(m["end_time"]) == 3.0 and float(m["min_altitude"]) == 17.0
+    f = flight(h=[20.0, 19.0, 18.0, 17.0], x=[0.0] * 4, load=[1.0] * 4, envelope=[0] * 4, trim_status=Status.NOT_CONVERGED)
+    assert int(metrics(f, jnp.zeros((4, 2)), 1)["status"]) == Status.NOT_CONVERGED
+
+
+# --- runs ----------------------------------------------------------------------
+
+
+def test_reference_run_loads_in_sample_order(reference):
+    results = sw.load(reference)
+    np.testing.assert_array_equal(results["index"], np.arange(REFERENCE_SAMPLES))
+    assert results["trajectory_h"].shape == (REFERENCE_SAMPLES, len(results.trajectory_time)) == (REFERENCE_SAMPLES, 61)
+    assert results.unit("final_x") == "m" and results.unit("wind_direction_from") == "rad"
+    assert np.mean(results["status"] == Status.OK) > 0.9 and np.mean(results["touchdown"]) > 0.5
+    # the stored end point is the trajectory's, at the touchdown time, by hand
+    k = int(np.argmax(results["touchdown"]))
+    t = results.trajectory_time
+    h, x = results["trajectory_h"][k], results["trajectory_x"][k]
+    i = int(np.argmax(h <= 0.0))
+    f = h[i - 1] / (h[i - 1] - h[i])
+    assert results["end_time"][k] == pytest.approx(t[i - 1] + f * (t[i] - t[i - 1]), abs=0.3)  # 0.5-s points against 0.1-s states
+    assert results["final_x"][k] == pytest.approx(x[i - 1] + f * (x[i] - x[i - 1]), abs=0.3 * 95.0)
+    summary = (reference / "summary.json").read_text()
+    assert '"semi_axes_95"' in summary
+    assert (reference / "endpoints.png").stat().st_size > 10_000 and (reference / "envelope.png").stat().st_size > 10_000
+
+
+ONE_VS_MANY_DEVICES = {"rtol": 1e-12, "atol": 1e-9}
+"""One device against several: XLA compiles multi-device programs through
+another pipeline, whose fused multiply-adds differ in the last bits (measured:
+a few ulp; see jaxflight/sweep/_run.py). Two to four devices, any chunk size:
+exactly equal."""
+
+
+def test_same_numbers_on_1_and_4_devices_and_for_two_chunk_sizes(reference, tmp_path, env):
+    four = {**env, "XLA_FLAGS": f"{env.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=4".strip()}
+    script = (
+        "import sys, jax\n"
+        "from jaxflight import cli\n"
+        "assert jax.device_count() == 4, jax.devices()\n"
+        f"for chunk in ('16', '12'):\n"
+        f"    assert cli.main(['sweep', {str(DEMO)!r}, '--out', {str(tmp_path)!r} + '/c' + chunk, '--samples', '48', '--chunk-size', chunk]) == 0\n"
+    )  # fmt: skip
+    done = subprocess.run([sys.executable, "-c", script], env=four, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "over 4 device(s)" in done.stderr
+    want, c16, c12 = sw.load(reference), sw.load(tmp_path / "c16"), sw.load(tmp_path / "c12")
+    assert set(c16) == set(c12) == set(want)
+    for name in want:
+        np.testing.assert_array_equal(c12[name], c16[name], err_msg=f"{name}: chunk sizes 12 and 16 on 4 devices")
+        if want[name].dtype.kind in "biu":
+            np.testing.assert_array_equal(c16[name], want[name][:48], err_msg=f"{name}: 1 and 4 devices")
+        else:
+            np.testing.assert_allclose(c16[name], want[name][:48], **ONE_VS_MANY_DEVICES, err_msg=f"{name}: 1 and 4 devices")
+    # the drawn inputs do not depend on the devices at all
+    for name in [n for n in want if n.startswith(("initial_", "wind_", "params_", "turbulence_"))]:
+        np.testing.assert_array_equal(c16[name], want[name][:48])
+    for name in want.nominal:
+        np.testing.assert_array_equal(c12.nominal[name], c16.nominal[name])
+        np.testing.assert_allclose(c16.nominal[name], want.nominal[name], **ONE_VS_MANY_DEVICES)
+
+
+def test_sigkill_then_resume_gives_the_same_files(reference, tmp_path, env):
+    out = tmp_path / "killed"
+    command = sweep_command(str(DEMO), "--out", str(out), "--samples", str(REFERENCE_SAMPLES))
+    process = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    first = out / "chunks" / "chunk_000000.npz"
+    deadline = time.monotonic() + 300.0
+    while not first.exists() and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.002)
+    process.send_signal(signal.SIGKILL)
+    assert process.wait() == -signal.SIGKILL
+    done = sorted(p.name for p in (out / "chunks").glob("chunk_*.npz"))
+    assert 1 <= len(done) < REFERENCE_SAMPLES // 16, "the kill came after the sweep had finished"
+    with pytest.raises(sw.SweepFolderError, match="unfinished"):
+        sw.load(out)
+    partial = sw.load(out, partial=True)
+    np.testing.assert_array_equal(partial["index"], np.arange(16 * len(done)))
+    # resuming needs --resume; then it flies only what is missing
+    again = subprocess.run(command, env=env, capture_output=True, text=True)
+    assert again.returncode == 2 and "--resume" in again.stderr
+    resumed = subprocess.run(command + ["--resume"], env=env, capture_output=True, text=True)
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"({len(done)} chunks already done)" in resumed.stderr
+    assert not list(out.rglob(".*tmp*"))
+    want, got = tree_digest(reference), tree_digest(out)
+    results_files = [name for name in want if name.startswith("chunks/") or name == "nominal.npz"]
+    assert len(results_files) == REFERENCE_SAMPLES // 16 + 1
+    assert {name: got.get(name) for name in results_files} == {name: want[name] for name in results_files}
+
+
+def test_errors_leave_existing_results_untouched(reference, tmp_path, capsys):
+    before = tree_digest(reference)
+    other = sw.load_sweep(DEMO).replace(samples=REFERENCE_SAMPLES, seed=1)
+    with pytest.raises(sw.SweepFolderError, match="another sweep"):
+        sw.run(other, reference)
+    with pytest.raises(sw.SweepFolderError, match="already holds results of this sweep"):
+        sw.run(sw.load_sweep(DEMO).replace(samples=REFERENCE_SAMPLES), reference)
+    with pytest.raises(sw.SweepFolderError, match="samples = 480"):
+        sw.run(sw.load_sweep(DEMO).replace(samples=100), reference, resume=True)
+    bad = {
+        "malformed": DEMO.read_text().replace("samples = 200", "samples = "),
+        "unknown": DEMO.read_text().replace("[initial]", "[initial]\nflaps = 1"),
+        "negative": DEMO.read_text().replace("low = 0.0, high = 12.0", "low = -1.0, high = 12.0"),
+    }
+    for name, text in bad.items():
+        path = tmp_path / f"{name}.toml"
+        path.write_text(text)
+        assert cli.main(["sweep", str(path), "--out", str(reference), "--resume"]) == 2
+        assert str(path) in capsys.readouterr().err
+    assert tree_digest(reference) == before
+
+
+def test_cli_dry_run_prints_the_plan(capsys):
+    assert cli.main(["sweep", str(DEMO), "--dry-run", "--samples", "1000", "--chunk-size", "100"]) == 0
+    out = capsys.readouterr().out
+    assert "1,000 samples" in out and "10 chunks of 100" in out and "turbulence: Dryden" in out and "wind_speed" in out
+    assert cli.main(["sweep", str(DEMO)]) == 2
+    assert "--out" in capsys.readouterr().err
+
+
+def test_notebook_runs(reference, env, monkeypatch):
+    import nbformat
+    from nbclient import NotebookClient
+
+    for key in ("JAX_COMPILATION_CACHE_DIR", "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"):
+        monkeypatch.setenv(key, env[key])  # the kernel reuses the reference run's compiled chunk
+    notebook = nbformat.read(ROOT / "notebooks" / "sweep.ipynb", as_version=4)
+    NotebookClient(notebook, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()
+    outputs = [o for cell in notebook.cells if cell.cell_type == "code" for o in cell.outputs]
+    assert not [o for o in outputs if o.output_type == "error"]
+    assert sum("image/png" in o.get("data", {}) for o in outputs) >= 3
