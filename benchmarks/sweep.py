@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import shutil
 import sys
@@ -123,6 +124,7 @@ def main() -> None:
             "machine": platform.processor() or platform.machine(),
             "jax": jax.__version__,
             "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+            "load_average_1min_at_end": os.getloadavg()[0],
         }
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"meta": meta, "records": [record, sequential]}, indent=1) + "\n")
