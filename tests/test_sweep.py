@@ -281,7 +281,7 @@ def test_errors_leave_existing_results_untouched(reference, tmp_path, capsys):
         sw.run(other, reference)
     with pytest.raises(sw.SweepFolderError, match="already holds results of this sweep"):
         sw.run(sw.load_sweep(DEMO).replace(samples=REFERENCE_SAMPLES), reference)
-    with pytest.raises(sw.SweepFolderError, match="samples = 480"):
+    with pytest.raises(sw.SweepFolderError, match=f"samples = {REFERENCE_SAMPLES}"):
         sw.run(sw.load_sweep(DEMO).replace(samples=100), reference, resume=True)
     bad = {
         "malformed": DEMO.read_text().replace("samples = 200", "samples = "),
