@@ -202,6 +202,9 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--learning-rate", type=_positive(float), default=0.08, help="Adam step size on log-gains (default 0.08)")
     tune.add_argument("--quiet", action="store_true", help="no progress bar")
     tune.set_defaults(run=_tune_autopilot)
+    from jaxflight.calibrate._cli import add_parser as add_calibrate_parser
+
+    add_calibrate_parser(sub)
     return parser
 
 

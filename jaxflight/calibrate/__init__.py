@@ -1,0 +1,41 @@
+"""Gradient-based calibration of the point-mass model against rigid-body rollouts (issue 5).
+
+The paper's Sec. II hand loop, automated with ``jax.grad`` and optax:
+
+1. initial guess (:func:`wind_tunnel_params`): the F-16's static coefficients
+   at its trim elevator over the tables' alpha-beta grid, and time constants
+   from the rigid body's closed-loop step responses (:func:`step_taus`);
+2. training data (:func:`training_data`): closed-loop rigid-body rollouts
+   under a designed set of commands (:func:`design`), in one vmapped call;
+3. the fit (:func:`calibrate_condition`): multiple shooting over short
+   windows, a scaled loss on V, gamma, psi, x, y, h, smoothness
+   regularisation, positive time constants, two stages, float64, with
+   checkpoints that resume after an interruption;
+4. the file (:func:`save_calibration`, :func:`jaxflight.point_mass.load_params`)
+   of one condition or an altitude x airspeed schedule, refused when corrupt
+   or foreign;
+5. ``jaxflight calibrate`` (report, ``report.json``, held-out maneuvers 1-3,
+   :func:`validate`).
+"""
+
+from jaxflight.calibrate._calibrate import Calibration, calibrate_condition
+from jaxflight.calibrate._data import (
+    Member,
+    TrainingData,
+    design,
+    fit_lag,
+    static_coefficients,
+    step_taus,
+    training_data,
+    wind_tunnel_params,
+)
+from jaxflight.point_mass._file import FORMAT, VERSION, condition_record, load_params, read_calibration, save_calibration
+from jaxflight.calibrate._fit import CHANNELS, FitOptions, Windows, apply, calibration_loss, initial_theta, loss_terms, windows
+from jaxflight.calibrate._validate import HELD_OUT, PAPER_MAX_HORIZONTAL_M, validate
+
+__all__ = [
+    "CHANNELS", "Calibration", "FORMAT", "FitOptions", "HELD_OUT", "Member", "PAPER_MAX_HORIZONTAL_M", "TrainingData",
+    "VERSION", "Windows", "apply", "calibrate_condition", "calibration_loss", "condition_record", "design", "fit_lag",
+    "initial_theta", "load_params", "loss_terms", "read_calibration", "save_calibration", "static_coefficients",
+    "step_taus", "training_data", "validate", "wind_tunnel_params", "windows",
+]  # fmt: skip

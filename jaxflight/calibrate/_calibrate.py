@@ -1,0 +1,185 @@
+"""One flight condition calibrated end to end, with checkpoints that survive an interruption.
+
+:func:`calibrate_condition` generates the rigid-body training data, builds the
+wind-tunnel initial guess, runs the two stages of Adam steps and returns the
+calibrated params with the losses. Every ``checkpoint_every`` steps (and at
+each stage's end) it writes the parameters, the optimiser state, the stage,
+the step and the loss history to a ``.npz`` checkpoint, atomically (a
+temporary file and a rename): killed at any moment (SIGINT or SIGKILL), a
+rerun with the same arguments continues from the last checkpoint and, the
+computation being deterministic, reaches the same result as an uninterrupted
+run. A checkpoint written for other arguments is refused.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxflight.calibrate import _data, _fit
+
+CHECKPOINT_FORMAT = "jaxflight.calibrate.checkpoint/1"
+
+
+def _require_x64() -> None:
+    if not jax.config.jax_enable_x64:
+        raise ValueError("calibration runs in float64: call jax.config.update('jax_enable_x64', True) first")
+
+
+def _key(altitude: float, airspeed: float, options: _fit.FitOptions, duration: float, members: tuple[str, ...]) -> str:
+    from jaxflight import __version__
+
+    spec = {"altitude_m": altitude, "airspeed_m_s": airspeed, "options": dataclasses.asdict(options),
+            "duration_s": duration, "members": list(members), "version": __version__}  # fmt: skip
+    return json.dumps(spec, sort_keys=True)
+
+
+def _save_checkpoint(path: Path, key: str, stage: int, step: int, theta, opt_state, history: list) -> None:
+    leaves = jax.tree.leaves((theta, opt_state))
+    arrays = {f"leaf_{i}": np.asarray(a) for i, a in enumerate(leaves)}
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp.npz")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez(f, format=CHECKPOINT_FORMAT, key=key, stage=stage, step=step, history=np.asarray(history, float).reshape(-1, 2),
+                     **arrays)  # fmt: skip
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _load_checkpoint(path: Path, key: str, template):
+    """(stage, step, theta, opt_state, history) from ``path``; ``ValueError`` if it is not ours."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if str(z["format"]) != CHECKPOINT_FORMAT:
+                raise ValueError(f"{path}: not a jaxflight calibration checkpoint")
+            if str(z["key"]) != key:
+                raise ValueError(f"{path} is a checkpoint of a calibration with other arguments ({z['key']}); "
+                                 "delete it, or give another --checkpoint path")  # fmt: skip
+            leaves, treedef = jax.tree.flatten(template)
+            new = [jnp.asarray(z[f"leaf_{i}"], dtype=jnp.result_type(a)) for i, a in enumerate(leaves)]
+            if any(n.shape != jnp.shape(a) for n, a in zip(new, leaves)):
+                raise ValueError(f"{path}: checkpoint arrays do not match this calibration's parameters")
+            theta, opt_state = jax.tree.unflatten(treedef, new)
+            return int(z["stage"]), int(z["step"]), theta, opt_state, [tuple(r) for r in np.asarray(z["history"])]
+    except (OSError, KeyError, EOFError) as exc:
+        raise ValueError(f"{path}: unreadable calibration checkpoint ({exc}); delete it to start over") from None
+    except Exception as exc:  # zipfile.BadZipFile and numpy's format errors
+        if isinstance(exc, ValueError):
+            raise
+        raise ValueError(f"{path}: unreadable calibration checkpoint ({exc}); delete it to start over") from None
+
+
+@dataclasses.dataclass
+class Calibration:
+    """A calibrated flight condition.
+
+    Attributes:
+        altitude, airspeed: the condition (m, m/s).
+        params: calibrated ``point_mass.Params`` (float64).
+        initial: the wind-tunnel initial guess (``point_mass.Params``).
+        history: (steps, 2) array of (stage, loss before the step).
+        loss: {"initial": ..., "calibrated": ...} each with the trajectory-fit term ``fit``
+            over all training windows and its per-channel RMS residuals ``rms`` (m/s, rad, m).
+        step_taus: the time constants (s) fitted to the rigid body's step responses.
+        data: provenance of the training data (design members, durations, windows, digest).
+        seconds: wall time of the call (s).
+    """
+
+    altitude: float
+    airspeed: float
+    params: object
+    initial: object
+    history: np.ndarray
+    loss: dict
+    step_taus: dict
+    data: dict
+    seconds: float
+
+
+def calibrate_condition(
+    altitude: float, airspeed: float, options: _fit.FitOptions | None = None, *, checkpoint: str | Path | None = None,
+    checkpoint_every: int = 10, duration: float = _data.DURATION, members: tuple[_data.Member, ...] | None = None,
+    progress: Callable[[int, int, float], None] | None = None, note: Callable[[str], None] | None = None,
+) -> Calibration:  # fmt: skip
+    """Calibrate the point-mass model against the rigid body at ``altitude`` (m), ``airspeed`` (m/s).
+
+    Args:
+        options: :class:`~jaxflight.calibrate.FitOptions` (windows, steps per stage, weights).
+        checkpoint: ``.npz`` path to resume from and write to (None: no checkpoints).
+        checkpoint_every: Adam steps between checkpoints.
+        duration: length of each training rollout (s).
+        members: the training design (default :func:`~jaxflight.calibrate.design` at the trim alpha).
+        progress: called after every Adam step with (steps done, steps in all, loss).
+        note: called with a line of text at each phase.
+    """
+    _require_x64()
+    t0 = time.perf_counter()
+    options = (options or _fit.FitOptions()).check()
+    note = note or (lambda _m: None)
+    note(f"rigid-body training rollouts at {altitude:g} m, {airspeed:g} m/s")
+    data = _data.training_data(altitude, airspeed, duration=duration, members=members)
+    if np.any(data.status != 0):
+        bad = [n for n, s in zip(data.names, data.status) if s != 0]
+        raise ValueError(f"training rollouts {bad} left the envelope at {altitude:g} m, {airspeed:g} m/s; choose another condition")
+    taus = _data.step_taus(data)
+    note("wind-tunnel initial guess")
+    initial = _data.wind_tunnel_params(altitude, airspeed, taus)
+    w = _fit.windows(data, options)
+    rms0 = _fit.channel_rms(initial, w, options.save_every)
+    scales = jax.tree.map(jnp.asarray, _fit.scales_from(rms0))
+    key = _key(altitude, airspeed, options, duration, data.names)
+    theta = _fit.initial_theta(np.shape(initial.cl.values))
+    opt = _fit.optimizer(options)
+    opt_state = opt.init(theta)
+    stage, done, history = 1, 0, []
+    path = None if checkpoint is None else Path(checkpoint)
+    if path is not None and path.exists():
+        stage, done, theta, opt_state, history = _load_checkpoint(path, key, (theta, opt_state))
+        note(f"resuming from {path}: stage {stage}, step {done}")
+    step = _fit.make_step(options)
+    weights = {1: jnp.asarray(w.coordinated, jnp.float64), 2: jnp.ones(w.coordinated.shape, jnp.float64)}
+    total = sum(options.iterations)
+    while stage <= 2:
+        n = options.iterations[stage - 1]
+        mask = jax.tree.map(jnp.asarray, _fit.STAGE_MASKS[stage])
+        if done == 0:
+            note(f"stage {stage}: " + ("coordinated turns, beta = 0 column and time constants" if stage == 1 else "every window, full tables"))
+        while done < n:
+            theta, opt_state, value = step(theta, opt_state, mask, initial, w, weights[stage], scales)
+            history.append((stage, float(value)))
+            done += 1
+            if progress is not None:
+                progress(len(history), total, float(value))
+            if path is not None and (done % checkpoint_every == 0 or done == n):
+                _save_checkpoint(path, key, stage, done, theta, opt_state, history)
+        stage, done = stage + 1, 0
+        opt_state = opt.init(theta)
+        if path is not None:
+            _save_checkpoint(path, key, stage, done, theta, opt_state, history)
+    params = _fit.apply(theta, initial)
+    rms1 = _fit.channel_rms(params, w, options.save_every)
+    fit = lambda rms: float(np.mean([(rms[k] / float(scales[k])) ** 2 for k in _fit.CHANNELS]))  # noqa: E731
+    digest = hashlib.sha256(b"".join(np.ascontiguousarray(data.path[k]).tobytes() for k in sorted(data.path))).hexdigest()
+    provenance = {"members": list(data.names), "coordinated": [bool(c) for c in data.coordinated], "duration_s": duration,
+                  "dt_s": _data.DT, "window_s": options.window, "windows": int(w.coordinated.shape[0]),
+                  "rigid_body_paths_sha256": digest}  # fmt: skip
+    return Calibration(
+        altitude=float(altitude), airspeed=float(airspeed), params=params, initial=initial,
+        history=np.asarray(history, float).reshape(-1, 2),
+        loss={"initial": {"fit": fit(rms0), "rms": rms0}, "calibrated": {"fit": fit(rms1), "rms": rms1}},
+        step_taus=taus, data=provenance, seconds=time.perf_counter() - t0,
+    )  # fmt: skip

@@ -1,0 +1,198 @@
+"""``jaxflight calibrate``: the calibration command, its report and ``report.json``.
+
+Degrees appear only in the report's tables, for reading; everything else is SI.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+PAPER_TAU_S = {"alpha": 0.4, "beta": 0.4, "phi": 0.45}
+PAPER_CONDITION = (3000.0, 200.0)
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"give numbers separated by commas, got {text!r}") from None
+    if not values or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"give finite numbers separated by commas, got {text!r}")
+    return values
+
+
+def _count(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative whole number, got {text}")
+    return value
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``calibrate`` on the ``jaxflight`` sub-command parsers."""
+    p = subparsers.add_parser("calibrate", help="fit the point-mass tables and time constants to rigid-body rollouts (jax.grad, optax)")
+    p.add_argument("--altitude", type=_floats, default=[3000.0], help="altitude(s), m, comma-separated for a grid (default 3000)")
+    p.add_argument("--airspeed", type=_floats, default=[200.0], help="airspeed(s), m/s, comma-separated for a grid (default 200)")
+    p.add_argument("--iterations", type=_count, nargs=2, default=[60, 140], metavar=("STAGE1", "STAGE2"),
+                   help="Adam steps of stage 1 (coordinated turns) and stage 2 (full tables); default 60 140")  # fmt: skip
+    p.add_argument("--out", default="point_mass_calibration.json", help="calibration file to write (default ./point_mass_calibration.json)")
+    p.add_argument("--report", default=None, help="report folder (default: next to --out, named <out>-report)")
+    p.add_argument("--checkpoint", default=None, help="checkpoint file prefix (default <out>.checkpoint); reruns resume from it")
+    p.add_argument("--checkpoint-every", type=_count, default=10, help="Adam steps between checkpoints (default 10)")
+    p.add_argument("--duration", type=float, default=20.0, help="length of each training rollout, s (default 20)")
+    p.add_argument("--no-validation", action="store_true", help="skip the held-out maneuvers 1-3 (about a minute)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from tqdm import tqdm
+
+    from jaxflight import __version__
+    from jaxflight.calibrate import _fit
+    from jaxflight.calibrate._calibrate import calibrate_condition
+    from jaxflight.point_mass._file import condition_record, save_calibration
+
+    out = Path(args.out)
+    if not out.parent.is_dir():
+        print(f"jaxflight calibrate: the folder of {out} does not exist", file=sys.stderr)
+        return 2
+    report = Path(args.report) if args.report else out.with_name(out.stem + "-report")
+    options = _fit.FitOptions(iterations=tuple(args.iterations)).check()
+    conditions, results = [], []
+    say = (lambda m: None) if args.quiet else (lambda m: tqdm.write(f"jaxflight calibrate: {m}", file=sys.stderr))
+    for h in args.altitude:
+        for v in args.airspeed:
+            ck = Path(args.checkpoint or f"{out}.checkpoint").with_name(f"{Path(args.checkpoint or f'{out}.checkpoint').name}-{h:g}m-{v:g}mps.npz")
+            bar = tqdm(total=sum(options.iterations), desc=f"calibrating {h:g} m {v:g} m/s", unit="step", disable=args.quiet)
+
+            def progress(i, n, loss, bar=bar):
+                bar.n = i
+                bar.set_postfix(loss=f"{loss:.5f}")
+                bar.refresh()
+
+            cal = calibrate_condition(h, v, options, checkpoint=ck, checkpoint_every=max(1, args.checkpoint_every),
+                                      duration=args.duration, progress=progress, note=say)  # fmt: skip
+            bar.close()
+            provenance = {"condition": {"altitude_m": h, "airspeed_m_s": v}, "data_set": cal.data,
+                          "loss": {"initial": cal.loss["initial"]["fit"], "calibrated": cal.loss["calibrated"]["fit"]},
+                          "rms_residuals": {k: cal.loss[k]["rms"] for k in ("initial", "calibrated")},
+                          "iterations": list(options.iterations), "jaxflight_version": __version__, "seconds": cal.seconds}  # fmt: skip
+            conditions.append(condition_record(cal.params, h, v, provenance))
+            results.append(cal)
+    save_calibration(out, conditions)
+    say(f"wrote {out}")
+    validation = None
+    paper = next((c for c in results if (c.altitude, c.airspeed) == PAPER_CONDITION), None)
+    if paper is not None and not args.no_validation:
+        say("held-out maneuvers 1-3 with Table 1, the wind-tunnel guess and the calibration")
+        validation = validate_all(paper)
+    write_report(report, results, validation, out)
+    say(f"wrote {report / 'report.md'} and {report / 'report.json'}")
+    if not args.quiet:
+        for c in results:
+            print(f"{c.altitude:g} m, {c.airspeed:g} m/s: loss {c.loss['initial']['fit']:.4f} -> {c.loss['calibrated']['fit']:.4f} "
+                  f"in {c.seconds:.0f} s; tau alpha, beta, phi = {float(c.params.tau_alpha):.3f}, {float(c.params.tau_beta):.3f}, "
+                  f"{float(c.params.tau_phi):.3f} s")  # fmt: skip
+    print(f"Load with jaxflight.point_mass.load_params({str(out)!r}).")
+    return 0
+
+
+def validate_all(cal) -> dict:
+    """Maneuvers 1-3 with the paper's Table 1, the wind-tunnel guess and the calibrated params."""
+    import jax.numpy as jnp
+
+    from jaxflight import point_mass as pm
+    from jaxflight.calibrate._validate import validate
+
+    return {"table1": validate(pm.default_params(jnp.float64)), "initial": validate(cal.initial), "calibrated": validate(cal.params)}
+
+
+def _markdown_table(values, alpha_deg, beta_deg, fmt="{:+.4f}") -> list[str]:
+    lines = ["| alpha \\ beta (deg) | " + " | ".join(f"{b:g}" for b in beta_deg) + " |", "|---" * (len(beta_deg) + 1) + "|"]
+    for a, row in zip(alpha_deg, values):
+        lines.append(f"| {a:g} | " + " | ".join(fmt.format(x) for x in row) + " |")
+    return lines
+
+
+def write_report(folder: Path, results: list, validation: dict | None, calibration_file: Path) -> None:
+    """``report.md`` (loss history figure, fitted tables beside Table 1, time constants) and ``report.json``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import jax.numpy as jnp
+
+    from jaxflight import point_mass as pm
+    from jaxflight.point_mass._file import write_atomic
+    from jaxflight.calibrate._validate import PAPER_MAX_HORIZONTAL_M
+
+    folder.mkdir(parents=True, exist_ok=True)
+    table1 = pm.default_params(jnp.float64)
+    alpha_deg = np.degrees(table1.cl.row_axis.breakpoints)
+    beta_deg = np.degrees(table1.cl.col_axis.breakpoints)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for c in results:
+        ax.semilogy(np.arange(len(c.history)), c.history[:, 1], label=f"{c.altitude:g} m, {c.airspeed:g} m/s")
+    ax.set_xlabel("Adam step (stage 1, then stage 2)")
+    ax.set_ylabel("calibration loss")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(folder / "loss.png", dpi=100)
+    plt.close(fig)
+    md = ["# Point-mass calibration", "", f"Calibration file: `{calibration_file}`.", "", "![loss history](loss.png)", ""]
+    doc: dict = {"calibration_file": str(calibration_file), "conditions": []}
+    for c in results:
+        md += [f"## {c.altitude:g} m, {c.airspeed:g} m/s", "",
+               f"Trajectory-fit loss over {c.data['windows']} windows of {c.data['window_s']:g} s "
+               f"({len(c.data['members'])} rigid-body rollouts of {c.data['duration_s']:g} s): "
+               f"{c.loss['initial']['fit']:.4f} (wind-tunnel guess) -> {c.loss['calibrated']['fit']:.4f}; "
+               f"{len(c.history)} Adam steps, {c.seconds:.0f} s.", "",
+               "| channel | RMS residual, initial | calibrated |", "|---|---|---|"]  # fmt: skip
+        for k, unit in (("V", "m/s"), ("gamma", "rad"), ("psi", "rad"), ("x", "m"), ("y", "m"), ("h", "m")):
+            md.append(f"| {k} ({unit}) | {c.loss['initial']['rms'][k]:.4g} | {c.loss['calibrated']['rms'][k]:.4g} |")
+        taus = {k: float(getattr(c.params, f"tau_{k}")) for k in ("alpha", "beta", "phi")}
+        md += ["", "| time constant | paper | rigid-body step response (initial) | calibrated | calibrated - paper |", "|---|---|---|---|---|"]
+        for k in ("alpha", "beta", "phi"):
+            md.append(f"| tau_{k} (s) | {PAPER_TAU_S[k]:.3f} | {c.step_taus[k]:.3f} | {taus[k]:.3f} | {taus[k] - PAPER_TAU_S[k]:+.3f} |")
+        for name, label in (("cl", "C_L"), ("cd", "C_D"), ("cc", "C_C")):
+            cal_v = np.asarray(getattr(c.params, name).values)
+            ref = np.asarray(getattr(table1, name).values)
+            ini = np.asarray(getattr(c.initial, name).values)
+            md += ["", f"### {label}: calibrated", ""] + _markdown_table(cal_v, alpha_deg, beta_deg)
+            md += ["", f"### {label}: calibrated minus the paper's Table 1 (converted by Eqs. 36-38)", ""]
+            md += _markdown_table(cal_v - ref, alpha_deg, beta_deg)
+            md += ["", f"Largest |calibrated - Table 1|: {np.max(np.abs(cal_v - ref)):.4f}; largest |calibrated - wind-tunnel "
+                   f"guess|: {np.max(np.abs(cal_v - ini)):.4f}."]  # fmt: skip
+        doc["conditions"].append({"altitude_m": c.altitude, "airspeed_m_s": c.airspeed, "loss": {k: c.loss[k]["fit"] for k in c.loss},
+                                  "tau_s": taus, "step_response_tau_s": c.step_taus, "seconds": c.seconds})  # fmt: skip
+    paper = next((c for c in results if (c.altitude, c.airspeed) == PAPER_CONDITION), None)
+    if paper is not None:
+        doc["tau_s"] = {k: float(getattr(paper.params, f"tau_{k}")) for k in ("alpha", "beta", "phi")}
+    if validation is not None:
+        md += ["", "## Held-out maneuvers (never used in the fit)", "",
+               "Horizontal distance between the rigid body and the point-mass model (m), maneuvers flown as in `jaxflight reproduce`.", "",
+               "| maneuver | Table 1 RMS / max | wind-tunnel guess RMS / max | calibrated RMS / max | calibrated / guess (RMS) | paper's max |",
+               "|---|---|---|---|---|---|"]  # fmt: skip
+        doc["validation"] = {}
+        for name, m in validation["calibrated"].items():
+            t1, ini = validation["table1"][name], validation["initial"][name]
+            pick = lambda d: {k: d[k] for k in ("rms_horizontal_distance_m", "max_horizontal_distance_m")}  # noqa: E731
+            doc["validation"][name] = {"table1": pick(t1), "initial": pick(ini), "calibrated": pick(m)}
+            ratio = m["rms_horizontal_distance_m"] / ini["rms_horizontal_distance_m"]
+            md.append(f"| {name} | {t1['rms_horizontal_distance_m']:.1f} / {t1['max_horizontal_distance_m']:.1f} | "
+                      f"{ini['rms_horizontal_distance_m']:.1f} / {ini['max_horizontal_distance_m']:.1f} | "
+                      f"{m['rms_horizontal_distance_m']:.1f} / {m['max_horizontal_distance_m']:.1f} | {ratio:.2f} | "
+                      f"{PAPER_MAX_HORIZONTAL_M[name]:g} |")  # fmt: skip
+    write_atomic(folder / "report.md", "\n".join(md) + "\n")
+    write_atomic(folder / "report.json", json.dumps(doc, indent=1))

@@ -1,0 +1,242 @@
+"""The calibration's inputs: the "wind-tunnel" initial guess and the rigid-body training data.
+
+The paper's step 1 (Sec. II) estimates the point-mass tables from the
+rigid body's wind-tunnel data and the time constants from its responses.
+Here that is :func:`wind_tunnel_params`: the F-16's static coefficients
+C_X, C_Y, C_Z (no rates, aileron and rudder neutral, the elevator at its
+trim deflection for the flight condition) at every (alpha, beta) breakpoint,
+rotated to C_L, C_D, C_C by Eqs. (36)-(38); and tau_alpha, tau_beta, tau_phi
+fitted to the rigid body's closed-loop step responses (:func:`step_taus`).
+
+The training data (:func:`training_data`) are closed-loop rigid-body rollouts
+under a designed set of commands (:func:`design`): coordinated turns at
+several bank angles, alpha steps, sideslip steps, flat turns and banked
+sideslips, flown in one ``vmap``ped call. The paper's maneuvers 1-3 are not
+among them (they are the held-out validation).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxflight import f16
+from jaxflight import point_mass as pm
+from jaxflight._tables import Axis, Table2D
+from jaxflight.autopilot import Gains, default_gains, fly_rigid_body, schedule
+
+DURATION = 20.0
+"""s: length of each training rollout."""
+DT = 0.01
+"""s: RK4 step of the training rollouts and of the fit (the maneuvers' step)."""
+STEP_TIME = 1.0
+"""s: when the first command step of each design member happens."""
+TAU_FIT_SPAN = 4.0
+"""s after a step over which the first-order lag is fitted to the response."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Member:
+    """One training rollout: its name, kind and piecewise-constant commands.
+
+    Attributes:
+        name: short label.
+        coordinated: True where the sideslip command is 0 throughout (the
+            paper's first stage, coordinated turns).
+        channels: ``schedule`` channels: alpha (rad), beta (rad), phi (rad),
+            each a number or ``[(t_s, value), ...]``.
+    """
+
+    name: str
+    coordinated: bool
+    channels: dict
+
+
+def design(trim_alpha: float) -> tuple[Member, ...]:
+    """The training commands around a trim angle of attack ``trim_alpha`` (rad).
+
+    Coordinated turns command alpha = trim_alpha / cos(phi) (the load factor of a
+    level turn, with lift taken proportional to alpha: a rough guess; the
+    turns need not be level). Angles below in degrees for reading, converted.
+    """
+    d = math.radians
+    a0 = float(trim_alpha)
+
+    def turn(phi_deg):
+        return a0 / math.cos(d(phi_deg))
+
+    t1 = STEP_TIME
+    members = [
+        Member("turn_30", True, dict(alpha=[(0.0, a0), (t1, turn(30))], phi=[(0.0, 0.0), (t1, d(30))])),
+        Member("turn_-45", True, dict(alpha=[(0.0, a0), (t1, turn(45))], phi=[(0.0, 0.0), (t1, d(-45))])),
+        Member("turn_60", True, dict(alpha=[(0.0, a0), (t1, turn(60))], phi=[(0.0, 0.0), (t1, d(60))])),
+        Member("turn_reversal_45", True, dict(
+            alpha=[(0.0, a0), (t1, turn(45)), (15.0, a0)],
+            phi=[(0.0, 0.0), (t1, d(45)), (8.0, d(-45)), (15.0, 0.0)])),
+        Member("alpha_steps", True, dict(
+            alpha=[(0.0, a0), (t1, a0 + d(2)), (6.0, a0 + d(5)), (9.0, a0), (13.0, a0 - d(2)), (17.0, a0)])),
+        Member("alpha_steps_banked", True, dict(
+            alpha=[(0.0, a0), (t1, a0 + d(3)), (7.0, a0 + d(6)), (10.0, a0 - d(1)), (15.0, a0)],
+            phi=[(0.0, 0.0), (t1, d(-30))])),
+        Member("sideslip_2.5", False, dict(alpha=a0, beta=[(0.0, 0.0), (t1, d(2.5)), (7.0, d(-2.5)), (13.0, d(5))])),
+        Member("sideslip_5", False, dict(alpha=a0, beta=[(0.0, 0.0), (t1, d(-5)), (8.0, d(5)), (15.0, d(-7.5))])),
+        Member("flat_turn_7.5", False, dict(alpha=a0, beta=[(0.0, 0.0), (t1, d(7.5)), (10.0, d(-7.5))])),
+        Member("sideslip_banked", False, dict(alpha=[(0.0, a0), (t1, turn(30))], beta=[(0.0, 0.0), (t1, d(5))],
+                                              phi=[(0.0, 0.0), (t1, d(30))])),
+        Member("sideslip_alpha", False, dict(alpha=[(0.0, a0), (t1, a0 + d(3)), (10.0, a0 + d(1))],
+                                             beta=[(0.0, 0.0), (t1, d(-5)), (10.0, d(2.5))])),
+        Member("sideslip_banked_left", False, dict(alpha=[(0.0, a0), (t1, turn(30))], beta=[(0.0, 0.0), (t1, d(-2.5)), (10.0, d(-7.5))],
+                                                   phi=[(0.0, 0.0), (t1, d(-30))])),
+    ]  # fmt: skip
+    return tuple(members)
+
+
+TAU_STEPS = {"alpha": ("alpha_steps", "alpha"), "beta": ("sideslip_2.5", "beta"), "phi": ("turn_30", "phi")}
+"""For each time constant: the design member whose first step (at STEP_TIME) it is fitted to, and the response."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainingData:
+    """Closed-loop rigid-body rollouts at one flight condition (NumPy, SI).
+
+    Attributes:
+        altitude, airspeed: the trim condition (m, m/s).
+        names: the design members' names; ``coordinated`` their stage-1 flags.
+        time: (n_saved,) s.
+        path: dict of (members, n_saved) arrays: V (m/s), gamma, psi, alpha,
+            beta, phi (rad), x, y, h (m), power (percent) of the rigid body.
+        commands: dict of (members, n_saved) arrays: alpha, beta, phi (rad),
+            thrust (N) that its autopilot was given (after the speed law).
+        status: (members,) int Status codes of the rollouts.
+    """
+
+    altitude: float
+    airspeed: float
+    names: tuple[str, ...]
+    coordinated: np.ndarray
+    time: np.ndarray
+    path: dict
+    commands: dict
+    status: np.ndarray
+
+
+def _stack(items):
+    return jax.tree.map(lambda *a: jnp.stack(a), *items)
+
+
+def rigid_body_trim(altitude: float, airspeed: float, rb_params=None) -> f16.TrimResult:
+    """The rigid body trimmed level at ``altitude`` (m), ``airspeed`` (m/s); ``ValueError`` if it does not trim."""
+    from jaxflight.status import Status, describe
+
+    rb_params = f16.default_params(jnp.float64) if rb_params is None else rb_params
+    result = f16.trim(rb_params, airspeed, altitude)
+    if int(result.status) != Status.OK:
+        raise ValueError(f"the rigid body does not trim at {altitude:g} m, {airspeed:g} m/s: {describe(result.status)}")
+    return result
+
+
+def training_data(altitude: float, airspeed: float, *, gains: Gains | None = None, duration: float = DURATION,
+                  members: tuple[Member, ...] | None = None) -> TrainingData:  # fmt: skip
+    """Fly the rigid body (float64) from its level trim through every design member, in one vmapped call.
+
+    Args:
+        altitude, airspeed: the flight condition (m, m/s).
+        gains: autopilot gains (default the shipped ones).
+        duration: length of each rollout (s).
+        members: the design (default :func:`design` at the trim alpha).
+    """
+    rb_params = f16.default_params(jnp.float64)
+    trim = rigid_body_trim(altitude, airspeed, rb_params)
+    alpha0 = float(f16.air_data(rb_params, trim.state).alpha)
+    members = design(alpha0) if members is None else members
+    gains = (default_gains() if gains is None else gains).astype(jnp.float64)
+    scheds = _stack([schedule(duration, DT, speed=airspeed, **m.channels) for m in members])
+    run = jax.jit(jax.vmap(lambda s: fly_rigid_body(rb_params, gains, trim.state, s, dt=DT)))
+    result = jax.tree.map(np.asarray, run(scheds))
+    p, c = result.path, result.commands
+    path = {k: getattr(p, k) for k in ("V", "gamma", "psi", "x", "y", "h", "alpha", "beta", "phi")}
+    path["power"] = result.trajectory.state.aircraft.power
+    return TrainingData(
+        altitude=float(altitude), airspeed=float(airspeed), names=tuple(m.name for m in members),
+        coordinated=np.asarray([m.coordinated for m in members]), time=np.asarray(result.time[0]),
+        path=path, commands={k: getattr(c, k) for k in ("alpha", "beta", "phi", "thrust")}, status=result.status,
+    )  # fmt: skip
+
+
+def fit_lag(t: np.ndarray, y: np.ndarray, t_step: float, span: float = TAU_FIT_SPAN) -> float:
+    """The time constant (s) of the first-order lag y0 + (y1 - y0)(1 - exp(-(t - t_step)/tau)) that
+    fits ``y`` best (least squares) over ``span`` s after the step, y0 the value at the step and
+    y1 the mean over the last 0.5 s of the span (the response's own settled value)."""
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    inside = (t >= t_step - 1e-9) & (t <= t_step + span + 1e-9)
+    ti, yi = t[inside] - t_step, y[inside]
+    y0, y1 = yi[0], np.mean(yi[ti >= span - 0.5])
+    if abs(y1 - y0) < 1e-9:
+        raise ValueError("fit_lag: the response does not move after the step")
+    frac = (yi - y0) / (y1 - y0)
+    taus = np.geomspace(0.02, 5.0, 2000)
+    cost = [np.sum((frac - (1.0 - np.exp(-ti / tau))) ** 2) for tau in taus]
+    return float(taus[int(np.argmin(cost))])
+
+
+def step_taus(data: TrainingData) -> dict[str, float]:
+    """tau_alpha, tau_beta, tau_phi (s) from the rigid body's first command steps in ``data``."""
+    out = {}
+    for name, (member, field) in TAU_STEPS.items():
+        if member not in data.names:
+            raise ValueError(f"step_taus: the training data lack the design member {member!r} ({name} step)")
+        k = data.names.index(member)
+        out[name] = fit_lag(data.time, data.path[field][k], STEP_TIME)
+    return out
+
+
+def static_coefficients(rb_params, elevator: float, altitude: float, airspeed: float, alpha: np.ndarray,
+                        beta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """The rigid body's static body-axis C_X, C_Y, C_Z at (alpha, beta) (rad, arrays of one shape):
+    no body rates, aileron and rudder neutral, the elevator at ``elevator`` (rad), at the
+    condition (m, m/s) that sets Mach (the F-16 tables do not depend on it)."""
+    from jaxflight.f16 import _model
+
+    def one(a, b):
+        dtype = jnp.result_type(rb_params.mass)
+        z = jnp.zeros((), dtype)
+        state = f16.State(u=z + airspeed, v=z, w=z, p=z, q=z, r=z, phi=z, theta=z, psi=z, x=z, y=z, h=z + altitude,
+                          power=z, elevator=z + elevator, aileron=z, rudder=z)  # fmt: skip
+        air = _model.AirData(airspeed=z + airspeed, alpha=a, beta=b, mach=z + 0.5, dynamic_pressure=z + 1.0,
+                             density=z + 1.0, wind_body=jnp.zeros(3, dtype))  # fmt: skip
+        force, _, _ = _model._loads(rb_params, state, (z + elevator, z, z), air)
+        return jnp.stack(force) / rb_params.wing_area  # q = 1 Pa: force / S is the coefficient
+
+    shape = np.shape(alpha)
+    c = jax.vmap(one)(jnp.asarray(np.ravel(alpha), jnp.float64), jnp.asarray(np.ravel(beta), jnp.float64))
+    c = np.asarray(c)
+    return c[:, 0].reshape(shape), c[:, 1].reshape(shape), c[:, 2].reshape(shape)
+
+
+def tables_params(cl, cd, cc, alpha_bp, beta_bp, taus: dict[str, float]) -> pm.Params:
+    """Point-mass params (float64) with these C_L, C_D, C_C arrays over the breakpoints (rad) and
+    time constants (s, keys alpha, beta, phi); everything else from :func:`point_mass.default_params`."""
+    base = pm.default_params(jnp.float64)
+    ax, bx = Axis(tuple(float(a) for a in alpha_bp), "alpha_eff"), Axis(tuple(float(b) for b in beta_bp), "beta_eff")
+    table = lambda v: Table2D(values=jnp.asarray(v, jnp.float64), row_axis=ax, col_axis=bx)  # noqa: E731
+    return base.replace(
+        cl=table(cl), cd=table(cd), cc=table(cc), tau_alpha=jnp.asarray(taus["alpha"], jnp.float64),
+        tau_beta=jnp.asarray(taus["beta"], jnp.float64), tau_phi=jnp.asarray(taus["phi"], jnp.float64),
+    ).check()  # fmt: skip
+
+
+def wind_tunnel_params(altitude: float, airspeed: float, taus: dict[str, float]) -> pm.Params:
+    """The paper's step 1: the F-16's static coefficients at its trim elevator for the condition
+    (m, m/s), over Table 1's alpha and beta breakpoints, rotated to C_L, C_D, C_C (Eqs. 36-38), with
+    the time constants ``taus`` (s; from :func:`step_taus`)."""
+    rb_params = f16.default_params(jnp.float64)
+    trim = rigid_body_trim(altitude, airspeed, rb_params)
+    table = pm.paper_table1()
+    a, b = np.meshgrid(table["alpha"], table["beta"], indexing="ij")
+    cx, cy, cz = static_coefficients(rb_params, float(trim.state.elevator), altitude, airspeed, a, b)
+    cl, cd, cc = pm.body_to_wind_coefficients(cx, cy, cz, a, b)
+    return tables_params(cl, cd, cc, table["alpha"], table["beta"], taus)

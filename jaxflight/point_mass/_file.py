@@ -1,0 +1,200 @@
+"""The calibration file: point-mass tables and time constants per flight condition, with provenance.
+
+A JSON document::
+
+    {"format": "jaxflight.point_mass.calibration", "version": 1,
+     "sha256": <hex digest of the canonical JSON of "conditions">,
+     "conditions": [{"altitude_m", "airspeed_m_s", "alpha_eff_rad": [...], "beta_eff_rad": [...],
+                     "cl": [[...]], "cd": [[...]], "cc": [[...]],
+                     "tau_s": {"alpha", "beta", "phi"}, "provenance": {...}}, ...]}
+
+Several conditions on a rectangular altitude x airspeed grid form a schedule
+that :func:`load_params` interpolates (bilinearly, clamped at the grid's
+edges). Anything else -- another format tag or version, a wrong digest, a
+missing field, wrong shapes, non-finite values, non-positive time constants
+-- is refused with a ``ValueError`` that says what is wrong; the model never
+falls back to other tables.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+FORMAT = "jaxflight.point_mass.calibration"
+VERSION = 1
+_FIELDS = ("altitude_m", "airspeed_m_s", "alpha_eff_rad", "beta_eff_rad", "cl", "cd", "cc", "tau_s", "provenance")
+
+
+def _digest(conditions: list) -> str:
+    return hashlib.sha256(json.dumps(conditions, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def condition_record(params, altitude: float, airspeed: float, provenance: dict) -> dict:
+    """One condition's entry from point-mass ``params`` calibrated at ``altitude`` (m), ``airspeed`` (m/s)."""
+    return {
+        "altitude_m": float(altitude),
+        "airspeed_m_s": float(airspeed),
+        "alpha_eff_rad": [float(a) for a in params.cl.row_axis.breakpoints],
+        "beta_eff_rad": [float(b) for b in params.cl.col_axis.breakpoints],
+        **{n: np.asarray(getattr(params, n).values, float).tolist() for n in ("cl", "cd", "cc")},
+        "tau_s": {"alpha": float(params.tau_alpha), "beta": float(params.tau_beta), "phi": float(params.tau_phi)},
+        "provenance": provenance,
+    }
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def save_calibration(path, conditions: list[dict]) -> Path:
+    """Write the calibration file (atomically) from :func:`condition_record` entries; returns the path."""
+    path = Path(path)
+    check_conditions(conditions, str(path))
+    doc = {"format": FORMAT, "version": VERSION, "sha256": _digest(conditions), "conditions": conditions}
+    write_atomic(path, json.dumps(doc, indent=1))
+    return path
+
+
+def check_conditions(conditions, where: str) -> None:
+    """``ValueError`` naming the problem if the condition entries are not a usable schedule."""
+    if not isinstance(conditions, list) or not conditions:
+        raise ValueError(f"{where}: 'conditions' must be a non-empty list of calibrated flight conditions")
+    axes = None
+    for i, c in enumerate(conditions):
+        label = f"{where}: condition {i}"
+        if not isinstance(c, dict):
+            raise ValueError(f"{label} is not an object")
+        missing = [k for k in _FIELDS if k not in c]
+        if missing:
+            raise ValueError(f"{label} lacks {missing}")
+        try:
+            a, b = np.asarray(c["alpha_eff_rad"], float), np.asarray(c["beta_eff_rad"], float)
+            tables = {n: np.asarray(c[n], float) for n in ("cl", "cd", "cc")}
+            tau = {k: float(c["tau_s"][k]) for k in ("alpha", "beta", "phi")}
+            h, v = float(c["altitude_m"]), float(c["airspeed_m_s"])
+        except (TypeError, ValueError, KeyError) as exc:
+            raise ValueError(f"{label}: a field is not numeric or has the wrong layout ({exc})") from None
+        if a.ndim != 1 or b.ndim != 1 or a.size < 2 or b.size < 2 or np.any(np.diff(a) <= 0) or np.any(np.diff(b) <= 0):
+            raise ValueError(f"{label}: alpha_eff_rad and beta_eff_rad must be increasing lists of at least 2 breakpoints")
+        for n, t in tables.items():
+            if t.shape != (a.size, b.size):
+                raise ValueError(f"{label}: {n} must have shape ({a.size}, {b.size}) (alpha_eff x beta_eff), got {t.shape}")
+            if not np.all(np.isfinite(t)):
+                raise ValueError(f"{label}: {n} holds non-finite values")
+        for k, t in tau.items():
+            if not (np.isfinite(t) and t > 0):
+                raise ValueError(f"{label}: tau_s.{k} must be a positive number of seconds, got {t!r}")
+        if not (np.isfinite(h) and np.isfinite(v) and v > 0):
+            raise ValueError(f"{label}: altitude_m and airspeed_m_s must be finite (airspeed positive)")
+        if axes is None:
+            axes = (a, b)
+        elif not (np.array_equal(axes[0], a) and np.array_equal(axes[1], b)):
+            raise ValueError(f"{label}: every condition must use the same alpha_eff and beta_eff breakpoints")
+    grid_of(conditions, where)
+
+
+def grid_of(conditions: list[dict], where: str = "calibration") -> tuple[np.ndarray, np.ndarray, dict]:
+    """(altitudes m, airspeeds m/s, {(i, j): condition}) of a rectangular schedule; ``ValueError`` otherwise."""
+    hs = sorted({float(c["altitude_m"]) for c in conditions})
+    vs = sorted({float(c["airspeed_m_s"]) for c in conditions})
+    cells = {}
+    for c in conditions:
+        key = (hs.index(float(c["altitude_m"])), vs.index(float(c["airspeed_m_s"])))
+        if key in cells:
+            raise ValueError(f"{where}: the condition {c['altitude_m']} m, {c['airspeed_m_s']} m/s appears twice")
+        cells[key] = c
+    if len(cells) != len(hs) * len(vs):
+        raise ValueError(f"{where}: the conditions must fill a rectangular altitude x airspeed grid "
+                         f"({len(hs)} altitudes x {len(vs)} airspeeds need {len(hs) * len(vs)}, got {len(cells)})")  # fmt: skip
+    return np.asarray(hs), np.asarray(vs), cells
+
+
+def read_calibration(path) -> dict:
+    """The checked document of a calibration file; ``ValueError`` (saying why) if it is not one."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such calibration file (write one with `jaxflight calibrate --out {path}`)") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: not a jaxflight calibration file (not valid JSON: {exc}); it may be truncated or corrupt") from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
+        raise ValueError(f"{path}: not a jaxflight calibration file (format tag {got!r}, expected {FORMAT!r})")
+    if doc.get("version") != VERSION:
+        raise ValueError(f"{path}: calibration file version {doc.get('version')!r}; this jaxflight reads version {VERSION}")
+    check_conditions(doc.get("conditions"), str(path))
+    if doc.get("sha256") != _digest(doc["conditions"]):
+        raise ValueError(f"{path}: the calibration data do not match their sha256 digest: the file is corrupt or was edited")
+    return doc
+
+
+def _interpolate(hs, vs, cells, altitude, airspeed):
+    """Bilinear weights over the grid cell holding (altitude, airspeed), clamped at the edges."""
+
+    def bracket(grid, x):
+        if grid.size == 1:
+            return 0, 0, 0.0
+        k = int(np.clip(np.searchsorted(grid, x, side="right") - 1, 0, grid.size - 2))
+        f = float(np.clip((x - grid[k]) / (grid[k + 1] - grid[k]), 0.0, 1.0))
+        return k, k + 1, f
+
+    i0, i1, fh = bracket(hs, altitude)
+    j0, j1, fv = bracket(vs, airspeed)
+    return [((i0, j0), (1 - fh) * (1 - fv)), ((i0, j1), (1 - fh) * fv), ((i1, j0), fh * (1 - fv)), ((i1, j1), fh * fv)]
+
+
+def load_params(path, altitude: float | None = None, airspeed: float | None = None, dtype=None):
+    """Point-mass params from a calibration file (``jaxflight calibrate --out``).
+
+    Args:
+        path: the file.
+        altitude, airspeed: the flight condition (m, m/s) at which to evaluate a schedule of
+            several conditions (bilinear in altitude and airspeed, clamped at the grid's edges);
+            may be left out for a file of one condition.
+        dtype: floating dtype (default JAX's default float).
+
+    Returns:
+        ``point_mass.Params``: the calibrated C_L, C_D, C_C tables and time constants; mass,
+        wing area, g and engine as :func:`jaxflight.point_mass.default_params`.
+
+    Raises:
+        ValueError: the file is missing, corrupt or foreign, or a schedule is asked for no condition.
+    """
+    import jax.numpy as jnp
+
+    from jaxflight import point_mass as pm
+    from jaxflight._tables import Axis, Table2D
+
+    doc = read_calibration(path)
+    hs, vs, cells = grid_of(doc["conditions"], str(path))
+    if len(cells) > 1 and (altitude is None or airspeed is None):
+        raise ValueError(f"{path} holds a schedule of {len(cells)} flight conditions: give altitude (m) and airspeed (m/s)")
+    weights = _interpolate(hs, vs, cells, 0.0 if altitude is None else float(altitude), 1.0 if airspeed is None else float(airspeed))
+    mix = lambda get: sum(w * np.asarray(get(cells[k]), float) for k, w in weights)  # noqa: E731
+    first = doc["conditions"][0]
+    base = pm.default_params(dtype)
+    dtype = jnp.result_type(base.mass)
+    ax = Axis(tuple(first["alpha_eff_rad"]), "alpha_eff")
+    bx = Axis(tuple(first["beta_eff_rad"]), "beta_eff")
+    table = lambda n: Table2D(values=jnp.asarray(mix(lambda c: c[n]), dtype), row_axis=ax, col_axis=bx)  # noqa: E731
+    tau = lambda k: jnp.asarray(mix(lambda c: c["tau_s"][k]), dtype)  # noqa: E731
+    return base.replace(cl=table("cl"), cd=table("cd"), cc=table("cc"), tau_alpha=tau("alpha"), tau_beta=tau("beta"),
+                        tau_phi=tau("phi")).check()  # fmt: skip
