@@ -114,6 +114,7 @@ def calibrate_condition(
     altitude: float, airspeed: float, options: _fit.FitOptions | None = None, *, checkpoint: str | Path | None = None,
     checkpoint_every: int = 10, duration: float = _data.DURATION, members: tuple[_data.Member, ...] | None = None,
     progress: Callable[[int, int, float], None] | None = None, note: Callable[[str], None] | None = None,
+    data: _data.TrainingData | None = None,
 ) -> Calibration:  # fmt: skip
     """Calibrate the point-mass model against the rigid body at ``altitude`` (m), ``airspeed`` (m/s).
 
@@ -125,13 +126,18 @@ def calibrate_condition(
         members: the training design (default :func:`~jaxflight.calibrate.design` at the trim alpha).
         progress: called after every Adam step with (steps done, steps in all, loss).
         note: called with a line of text at each phase.
+        data: training data already flown (default: :func:`~jaxflight.calibrate.training_data`
+            at the condition with ``duration`` and ``members``).
     """
     _require_x64()
     t0 = time.perf_counter()
     options = (options or _fit.FitOptions()).check()
     note = note or (lambda _m: None)
     note(f"rigid-body training rollouts at {altitude:g} m, {airspeed:g} m/s")
-    data = _data.training_data(altitude, airspeed, duration=duration, members=members)
+    if data is None:
+        data = _data.training_data(altitude, airspeed, duration=duration, members=members)
+    elif (data.altitude, data.airspeed) != (float(altitude), float(airspeed)):
+        raise ValueError(f"the training data are of {data.altitude:g} m, {data.airspeed:g} m/s, not {altitude:g} m, {airspeed:g} m/s")
     if np.any(data.status != 0):
         bad = [n for n, s in zip(data.names, data.status) if s != 0]
         raise ValueError(f"training rollouts {bad} left the envelope at {altitude:g} m, {airspeed:g} m/s; choose another condition")
@@ -141,6 +147,7 @@ def calibrate_condition(
     w = _fit.windows(data, options)
     rms0 = _fit.channel_rms(initial, w, options.save_every)
     scales = jax.tree.map(jnp.asarray, _fit.scales_from(rms0))
+    duration = float(data.time[-1])
     key = _key(altitude, airspeed, options, duration, data.names)
     theta = _fit.initial_theta(np.shape(initial.cl.values))
     opt = _fit.optimizer(options)
@@ -150,7 +157,6 @@ def calibrate_condition(
     if path is not None and path.exists():
         stage, done, theta, opt_state, history = _load_checkpoint(path, key, (theta, opt_state))
         note(f"resuming from {path}: stage {stage}, step {done}")
-    step = _fit.make_step(options)
     weights = {1: jnp.asarray(w.coordinated, jnp.float64), 2: jnp.ones(w.coordinated.shape, jnp.float64)}
     total = sum(options.iterations)
     while stage <= 2:
@@ -159,7 +165,7 @@ def calibrate_condition(
         if done == 0:
             note(f"stage {stage}: " + ("coordinated turns, beta = 0 column and time constants" if stage == 1 else "every window, full tables"))
         while done < n:
-            theta, opt_state, value = step(theta, opt_state, mask, initial, w, weights[stage], scales)
+            theta, opt_state, value = _fit.adam_step(theta, opt_state, mask, initial, w, weights[stage], scales, options)
             history.append((stage, float(value)))
             done += 1
             if progress is not None:

@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     say = (lambda m: None) if args.quiet else (lambda m: tqdm.write(f"jaxflight calibrate: {m}", file=sys.stderr))
     for h in args.altitude:
         for v in args.airspeed:
-            ck = Path(args.checkpoint or f"{out}.checkpoint").with_name(f"{Path(args.checkpoint or f'{out}.checkpoint').name}-{h:g}m-{v:g}mps.npz")
+            ck = Path(f"{args.checkpoint or f'{out}.checkpoint'}-{h:g}m-{v:g}mps.npz")
             bar = tqdm(total=sum(options.iterations), desc=f"calibrating {h:g} m {v:g} m/s", unit="step", disable=args.quiet)
 
             def progress(i, n, loss, bar=bar):

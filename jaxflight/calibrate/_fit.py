@@ -213,17 +213,12 @@ def optimizer(options: FitOptions) -> optax.GradientTransformation:
     return optax.adam(options.learning_rate)
 
 
-def make_step(options: FitOptions):
-    """A jitted ``(theta, opt_state, mask, base, windows, weights, scales) -> (theta, opt_state,
-    loss before the step)``: one Adam step on the parameters ``mask`` frees. One compilation
-    serves both stages (the mask and window weights are arguments)."""
-    opt = optimizer(options)
-
-    @jax.jit
-    def step(theta, opt_state, mask, base, w, weights, scales):
-        value, grad = jax.value_and_grad(calibration_loss)(theta, base, w, weights, scales, options)
-        grad = jax.tree.map(lambda g, m: g * m, grad, mask)
-        updates, opt_state = opt.update(grad, opt_state, theta)
-        return optax.apply_updates(theta, updates), opt_state, value
-
-    return step
+@functools.partial(jax.jit, static_argnames="options")
+def adam_step(theta, opt_state, mask, base, w, weights, scales, options: FitOptions):
+    """One Adam step on the parameters ``mask`` frees (1 free, 0 held): returns (theta,
+    opt_state, loss before the step). One compilation serves both stages (the mask and the
+    window weights are arguments)."""
+    value, grad = jax.value_and_grad(calibration_loss)(theta, base, w, weights, scales, options)
+    grad = jax.tree.map(lambda g, m: g * m, grad, mask)
+    updates, opt_state = optimizer(options).update(grad, opt_state, theta)
+    return optax.apply_updates(theta, updates), opt_state, value

@@ -1,0 +1,258 @@
+"""Tests of the point-mass calibration: the initial guess against the rigid body's forces, the
+time-constant fit, the loss's gradient against finite differences, checkpoint and resume
+(SIGINT in-process, SIGKILL of a subprocess), and the calibration file."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import textwrap
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxflight import f16
+from jaxflight import point_mass as pm
+from jaxflight.calibrate import _data, _fit
+from jaxflight.calibrate._calibrate import calibrate_condition
+from jaxflight.flight_path import body_to_wind
+from jaxflight.point_mass import _file
+
+H, V = 3000.0, 200.0
+
+
+# --------------------------------------------------------------------------- initial guess
+
+
+def test_wind_tunnel_guess_is_the_rigid_body_static_force_in_wind_axes():
+    """Each table value equals the F-16's aerodynamic force (f16.outputs) at that alpha, beta, no rates,
+    trim elevator, rotated into wind axes by E1 (a separately built rotation) and divided by q S."""
+    params = _data.wind_tunnel_params(H, V, {"alpha": 0.4, "beta": 0.4, "phi": 0.45})
+    rb = f16.default_params(jnp.float64)
+    elevator = float(f16.trim(rb, V, H).state.elevator)
+    alphas, betas = params.cl.row_axis.breakpoints, params.cl.col_axis.breakpoints
+
+    @jax.jit
+    def coefficients(a, b):
+        z = jnp.zeros((), jnp.float64)
+        x = f16.State(u=V * jnp.cos(a) * jnp.cos(b), v=V * jnp.sin(b), w=V * jnp.sin(a) * jnp.cos(b), p=z, q=z, r=z, phi=z,
+                      theta=z, psi=z, x=z, y=z, h=z + H, power=z + 20.0, elevator=z + elevator, aileron=z, rudder=z)  # fmt: skip
+        out = f16.outputs(rb, x, f16.Controls(z, z + elevator, z, z))
+        wind_axes = body_to_wind(a, b) @ out.force_body / (out.dynamic_pressure * rb.wing_area)
+        return -wind_axes[2], -wind_axes[0], -wind_axes[1]  # lift, drag, side force along -z, -x, -y
+
+    for i, j in [(0, 0), (2, 3), (3, 5), (4, 1), (6, 6), (5, 2)]:
+        cl, cd, cc = coefficients(jnp.asarray(alphas[i]), jnp.asarray(betas[j]))
+        np.testing.assert_allclose([params.cl.values[i, j], params.cd.values[i, j], params.cc.values[i, j]], [cl, cd, cc],
+                                   rtol=1e-10, atol=1e-12)  # fmt: skip
+
+
+def test_fit_lag_recovers_a_first_order_time_constant():
+    t = np.arange(0, 6.0, 0.01)
+    for tau in (0.23, 0.4, 0.81):
+        y = np.where(t >= 1.0, 0.05 * (1.0 - np.exp(-(t - 1.0) / tau)), 0.0) + 0.02
+        assert abs(_data.fit_lag(t, y, 1.0, span=5.0) - tau) < 0.005 * tau
+    with pytest.raises(ValueError, match="does not move"):
+        _data.fit_lag(t, np.ones_like(t), 1.0)
+
+
+# --------------------------------------------------------------------------- the fit (synthetic targets)
+
+
+def _synthetic_windows(n_windows=2, steps=40, save_every=10):
+    """Windows whose targets are the point-mass model with Table 1 (an independent model), so
+    no rigid body is flown; the calibration starts from Table 1 with other time constants."""
+    truth = pm.default_params(jnp.float64)
+    trim = pm.trim(truth, V, H)
+    start = jax.tree.map(lambda a: jnp.stack([a] * n_windows), trim.state)
+    t = np.arange(steps) * 0.01
+    c = trim.command
+    cmd = pm.Command(
+        alpha=jnp.asarray(np.stack([np.full(steps, float(c.alpha)) + 0.03 * (t > 0.1), np.full(steps, float(c.alpha))])),
+        beta=jnp.asarray(np.stack([np.zeros(steps), 0.05 * (t > 0.1)])),
+        phi=jnp.asarray(np.stack([np.full(steps, float(c.phi)) + 0.5 * (t > 0.1), np.full(steps, float(c.phi))])),
+        thrust=jnp.asarray(np.full((n_windows, steps), float(c.thrust))),
+    )
+    traj = jax.vmap(lambda s, u: pm.simulate(truth, s, u, save_every=save_every, check_envelope=False))(start, cmd)
+    target = {k: getattr(traj.state, k) for k in _fit.CHANNELS}
+    base = truth.replace(tau_alpha=jnp.asarray(0.6), tau_beta=jnp.asarray(0.3), tau_phi=jnp.asarray(0.7))
+    w = _fit.Windows(start=start, commands=cmd, target=target, coordinated=jnp.asarray([True, False]))
+    return base, w
+
+
+def test_calibration_loss_gradient_matches_central_differences():
+    base, w = _synthetic_windows()
+    options = _fit.FitOptions(window=0.4, save_every=10, smoothness=3.0, ridge=0.5)
+    scales = {"V": 0.1, "gamma": 1e-3, "psi": 1e-3, "x": 0.3, "y": 0.3, "h": 0.3}
+    rng = np.random.default_rng(0)
+    theta = jax.tree.map(lambda a: jnp.asarray(1e-3 * rng.standard_normal(a.shape)), _fit.initial_theta((7, 7)))
+    weights = jnp.asarray([1.0, 0.5])
+    loss = jax.jit(lambda th: _fit.calibration_loss(th, base, w, weights, scales, options))
+    grad = jax.jit(jax.grad(lambda th: _fit.calibration_loss(th, base, w, weights, scales, options)))(theta)
+    eps = 1e-6
+    # table values at and between breakpoints, the per-row corrections and the time constants
+    for name, index in [("cl", (3, 3)), ("cl", (4, 3)), ("cd", (3, 4)), ("cc", (3, 5)), ("col_cl", (3,)), ("col_cc", (2,)),
+                        ("log_tau", (0,)), ("log_tau", (1,)), ("log_tau", (2,))]:  # fmt: skip
+        plus = {**theta, name: theta[name].at[index].add(eps)}
+        minus = {**theta, name: theta[name].at[index].add(-eps)}
+        fd = (float(loss(plus)) - float(loss(minus))) / (2 * eps)
+        assert float(grad[name][index]) == pytest.approx(fd, rel=1e-5, abs=1e-7), (name, index)
+    assert abs(float(grad["log_tau"][0])) > 1e-3  # the time constants are not invisible to the loss
+
+
+def test_time_constants_stay_positive_and_options_are_checked():
+    theta = {**_fit.initial_theta((7, 7)), "log_tau": jnp.asarray([-3.0, -5.0, -10.0])}
+    p = _fit.apply(theta, pm.default_params(jnp.float64))
+    assert float(p.tau_alpha) > 0 and float(p.tau_beta) > 0 and float(p.tau_phi) > 0
+    with pytest.raises(ValueError, match="multiple of dt"):
+        _fit.FitOptions(window=0.123).check()
+    with pytest.raises(ValueError, match="save_every"):
+        _fit.FitOptions(window=0.25, save_every=10).check()
+
+
+# --------------------------------------------------------------------------- checkpoint and resume
+
+
+def _tiny_members():
+    members = {m.name: m for m in _data.design(0.0237)}
+    return tuple(members[n] for n in ("turn_30", "alpha_steps", "sideslip_2.5"))
+
+
+TINY = dict(window=0.5, save_every=10, iterations=(2, 3))
+
+
+@pytest.fixture(scope="module")
+def tiny_data():
+    return _data.training_data(H, V, duration=5.0, members=_tiny_members())
+
+
+def _run(data, checkpoint, **kw):
+    return calibrate_condition(H, V, _fit.FitOptions(**TINY), checkpoint=checkpoint, checkpoint_every=1, data=data, **kw)
+
+
+@pytest.mark.slow
+def test_interrupted_calibration_resumes_to_the_same_result(tiny_data, tmp_path):
+    whole = _run(tiny_data, None)
+    ck = tmp_path / "ck.npz"
+
+    def interrupt(i, n, loss):
+        if i == 3:  # inside stage 2, after its first step
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        _run(tiny_data, ck, progress=interrupt)
+    assert ck.exists()
+    resumed = _run(tiny_data, ck)
+    np.testing.assert_array_equal(resumed.history, whole.history)
+    for name in ("cl", "cd", "cc"):
+        np.testing.assert_array_equal(getattr(resumed.params, name).values, getattr(whole.params, name).values)
+    assert float(resumed.params.tau_phi) == float(whole.params.tau_phi)
+    assert resumed.loss["calibrated"]["fit"] < resumed.loss["initial"]["fit"]
+
+    # SIGKILL of a separate process in the middle of stage 1; this process finishes its run
+    killed = tmp_path / "killed.npz"
+    script = textwrap.dedent(f"""
+        import os, signal, pickle, sys
+        import jax
+        jax.config.update("jax_enable_x64", True)
+        from jaxflight.calibrate import _fit
+        from jaxflight.calibrate._calibrate import calibrate_condition
+        data = pickle.load(open(sys.argv[1], "rb"))
+        def kill(i, n, loss):
+            if i == 1:
+                os.kill(os.getpid(), signal.SIGKILL)
+        calibrate_condition({H}, {V}, _fit.FitOptions(**{TINY!r}), checkpoint=sys.argv[2], checkpoint_every=1, data=data, progress=kill)
+    """)
+    import pickle
+
+    pickle.dump(tiny_data, open(tmp_path / "data.pkl", "wb"))
+    env = {**os.environ, "XLA_FLAGS": os.environ.get("XLA_FLAGS", "")}
+    proc = subprocess.run([sys.executable, "-c", script, str(tmp_path / "data.pkl"), str(killed)], env=env, timeout=300)
+    assert proc.returncode == -9
+    assert killed.exists()
+    after_kill = _run(tiny_data, killed)
+    np.testing.assert_array_equal(after_kill.history, whole.history)
+    np.testing.assert_array_equal(after_kill.params.cc.values, whole.params.cc.values)
+
+    # a checkpoint of other arguments is refused
+    with pytest.raises(ValueError, match="other arguments"):
+        calibrate_condition(H, V, _fit.FitOptions(**{**TINY, "iterations": (1, 1)}), checkpoint=ck, data=tiny_data)
+
+
+# --------------------------------------------------------------------------- the calibration file
+
+
+def _record(params, h=H, v=V, tag="test"):
+    return _file.condition_record(params, h, v, {"data_set": tag})
+
+
+def test_calibration_file_round_trip(tmp_path):
+    p = pm.default_params(jnp.float64).replace(tau_beta=jnp.asarray(0.37))
+    path = _file.save_calibration(tmp_path / "cal.json", [_record(p)])
+    q = pm.load_params(path)
+    for name in ("cl", "cd", "cc"):
+        np.testing.assert_array_equal(getattr(q, name).values, getattr(p, name).values)
+        assert getattr(q, name).row_axis == getattr(p, name).row_axis
+    assert float(q.tau_beta) == 0.37
+
+
+def test_schedule_interpolates_bilinearly_between_conditions(tmp_path):
+    base = pm.default_params(jnp.float64)
+    recs = []
+    for h in (1000.0, 5000.0):
+        for v in (150.0, 250.0):
+            # each condition's tables are Table 1 plus a known offset, its tau_phi a known value
+            off = 0.001 * h / 1000 + 0.01 * v / 100
+            recs.append(_record(base.replace(cl=base.cl.replace(values=base.cl.values + off), tau_phi=jnp.asarray(off)), h, v))
+    path = _file.save_calibration(tmp_path / "grid.json", recs)
+    q = pm.load_params(path, altitude=2000.0, airspeed=225.0)
+    expect = 0.001 * 2.0 + 0.01 * 2.25  # the offsets are linear in h and V, so bilinear interpolation is exact
+    np.testing.assert_allclose(q.cl.values - base.cl.values, expect, atol=1e-15)
+    assert float(q.tau_phi) == pytest.approx(expect, rel=1e-12)
+    clamped = pm.load_params(path, altitude=9000.0, airspeed=100.0)
+    assert float(clamped.tau_phi) == pytest.approx(0.001 * 5 + 0.01 * 1.5, rel=1e-12)
+    with pytest.raises(ValueError, match="give altitude"):
+        pm.load_params(path)
+    with pytest.raises(ValueError, match="rectangular"):
+        _file.save_calibration(tmp_path / "bad.json", recs[:3])
+
+
+def test_corrupt_or_foreign_calibration_files_are_refused(tmp_path):
+    path = _file.save_calibration(tmp_path / "cal.json", [_record(pm.default_params(jnp.float64))])
+    text = path.read_text()
+    doc = json.loads(text)
+    cases = {
+        "truncated": (text[: len(text) // 2], "not valid JSON"),
+        "foreign": (json.dumps({"format": "something.else", "conditions": []}), "format tag"),
+        "list": (json.dumps([1, 2]), "not a jaxflight calibration file"),
+        "version": (json.dumps({**doc, "version": 99}), "version 99"),
+        "edited": (text.replace(f"{doc['conditions'][0]['cl'][0][0]!r}", "0.5", 1), "sha256"),
+    }
+    bad_shape = json.loads(text)
+    bad_shape["conditions"][0]["cd"] = bad_shape["conditions"][0]["cd"][:-1]
+    cases["shape"] = (json.dumps(bad_shape), "shape")
+    bad_tau = json.loads(text)
+    bad_tau["conditions"][0]["tau_s"]["alpha"] = -0.1
+    cases["tau"] = (json.dumps(bad_tau), "tau_s.alpha")
+    nan = json.loads(text)
+    nan["conditions"][0]["cc"][2][2] = math.nan
+    cases["nan"] = (json.dumps(nan), "non-finite")
+    for label, (content, message) in cases.items():
+        f = tmp_path / f"{label}.json"
+        f.write_text(content)
+        with pytest.raises(ValueError, match=message):
+            pm.load_params(f)
+    with pytest.raises(ValueError, match="no such calibration file"):
+        pm.load_params(tmp_path / "missing.json")
+
+
+def test_cli_refuses_a_missing_output_folder(tmp_path, capsys):
+    from jaxflight.cli import main
+
+    assert main(["calibrate", "--out", str(tmp_path / "nowhere" / "cal.json"), "--quiet"]) == 2
+    assert "does not exist" in capsys.readouterr().err
