@@ -85,6 +85,7 @@ def _synthetic_windows(n_windows=2, steps=40, save_every=10):
     return base, w
 
 
+@pytest.mark.slow
 def test_calibration_loss_gradient_matches_central_differences():
     base, w = _synthetic_windows()
     options = _fit.FitOptions(window=0.4, save_every=10, smoothness=3.0, ridge=0.5)
@@ -92,8 +93,10 @@ def test_calibration_loss_gradient_matches_central_differences():
     rng = np.random.default_rng(0)
     theta = jax.tree.map(lambda a: jnp.asarray(1e-3 * rng.standard_normal(a.shape)), _fit.initial_theta((7, 7)))
     weights = jnp.asarray([1.0, 0.5])
-    loss = jax.jit(lambda th: _fit.calibration_loss(th, base, w, weights, scales, options))
-    grad = jax.jit(jax.grad(lambda th: _fit.calibration_loss(th, base, w, weights, scales, options)))(theta)
+    # one compilation: the differences use the values of the same function
+    value_and_grad = jax.jit(jax.value_and_grad(lambda th: _fit.calibration_loss(th, base, w, weights, scales, options)))
+    loss = lambda th: value_and_grad(th)[0]  # noqa: E731
+    grad = value_and_grad(theta)[1]
     eps = 1e-6
     # table values at and between breakpoints, the per-row corrections and the time constants
     for name, index in [("cl", (3, 3)), ("cl", (4, 3)), ("cd", (3, 4)), ("cc", (3, 5)), ("col_cl", (3,)), ("col_cc", (2,)),

@@ -168,10 +168,10 @@ def calibrate_condition(
             theta, opt_state, value = _fit.adam_step(theta, opt_state, mask, initial, w, weights[stage], scales, options)
             history.append((stage, float(value)))
             done += 1
-            if progress is not None:
-                progress(len(history), total, float(value))
             if path is not None and (done % checkpoint_every == 0 or done == n):
                 _save_checkpoint(path, key, stage, done, theta, opt_state, history)
+            if progress is not None:
+                progress(len(history), total, float(value))
         stage, done = stage + 1, 0
         opt_state = opt.init(theta)
         if path is not None:

@@ -168,18 +168,19 @@ def training_data(altitude: float, airspeed: float, *, gains: Gains | None = Non
 
 
 def fit_lag(t: np.ndarray, y: np.ndarray, t_step: float, span: float = TAU_FIT_SPAN) -> float:
-    """The time constant (s) of the first-order lag y0 + (y1 - y0)(1 - exp(-(t - t_step)/tau)) that
-    fits ``y`` best (least squares) over ``span`` s after the step, y0 the value at the step and
-    y1 the mean over the last 0.5 s of the span (the response's own settled value)."""
+    """The time constant (s) of the first-order lag y0 + A (1 - exp(-(t - t_step)/tau)) that fits
+    ``y`` best (least squares in tau and the amplitude A) over ``span`` s after the step at
+    ``t_step`` (s), y0 the value at the step. tau is searched on a geometric grid from 0.02 to 5 s
+    (0.3 % apart); for each, A is the linear least-squares amplitude."""
     t, y = np.asarray(t, float), np.asarray(y, float)
     inside = (t >= t_step - 1e-9) & (t <= t_step + span + 1e-9)
-    ti, yi = t[inside] - t_step, y[inside]
-    y0, y1 = yi[0], np.mean(yi[ti >= span - 0.5])
-    if abs(y1 - y0) < 1e-9:
+    ti, dy = t[inside] - t_step, y[inside] - y[inside][0]
+    if np.max(np.abs(dy)) < 1e-9:
         raise ValueError("fit_lag: the response does not move after the step")
-    frac = (yi - y0) / (y1 - y0)
     taus = np.geomspace(0.02, 5.0, 2000)
-    cost = [np.sum((frac - (1.0 - np.exp(-ti / tau))) ** 2) for tau in taus]
+    basis = 1.0 - np.exp(-ti[None, :] / taus[:, None])
+    amplitude = basis @ dy / np.sum(basis**2, axis=1)
+    cost = np.sum((dy[None, :] - amplitude[:, None] * basis) ** 2, axis=1)
     return float(taus[int(np.argmin(cost))])
 
 
