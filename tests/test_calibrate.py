@@ -61,49 +61,42 @@ def test_fit_lag_recovers_a_first_order_time_constant():
         _data.fit_lag(t, np.ones_like(t), 1.0)
 
 
-# --------------------------------------------------------------------------- the fit (synthetic targets)
+# --------------------------------------------------------------------------- the fit
 
 
-def _synthetic_windows(n_windows=2, steps=40, save_every=10):
-    """Windows whose targets are the point-mass model with Table 1 (an independent model), so
-    no rigid body is flown; the calibration starts from Table 1 with other time constants."""
-    truth = pm.default_params(jnp.float64)
-    trim = pm.trim(truth, V, H)
-    start = jax.tree.map(lambda a: jnp.stack([a] * n_windows), trim.state)
-    t = np.arange(steps) * 0.01
-    c = trim.command
-    cmd = pm.Command(
-        alpha=jnp.asarray(np.stack([np.full(steps, float(c.alpha)) + 0.03 * (t > 0.1), np.full(steps, float(c.alpha))])),
-        beta=jnp.asarray(np.stack([np.zeros(steps), 0.05 * (t > 0.1)])),
-        phi=jnp.asarray(np.stack([np.full(steps, float(c.phi)) + 0.5 * (t > 0.1), np.full(steps, float(c.phi))])),
-        thrust=jnp.asarray(np.full((n_windows, steps), float(c.thrust))),
-    )
-    traj = jax.vmap(lambda s, u: pm.simulate(truth, s, u, save_every=save_every, check_envelope=False))(start, cmd)
-    target = {k: getattr(traj.state, k) for k in _fit.CHANNELS}
-    base = truth.replace(tau_alpha=jnp.asarray(0.6), tau_beta=jnp.asarray(0.3), tau_phi=jnp.asarray(0.7))
-    w = _fit.Windows(start=start, commands=cmd, target=target, coordinated=jnp.asarray([True, False]))
-    return base, w
+def _tiny_members():
+    members = {m.name: m for m in _data.design(0.0237)}
+    return tuple(members[n] for n in ("turn_30", "alpha_steps", "sideslip_2.5"))
+
+
+TINY = dict(window=0.5, save_every=10, iterations=(2, 3))
+
+
+@pytest.fixture(scope="module")
+def tiny_data():
+    """Three closed-loop rigid-body rollouts of 5 s (coordinated turn, alpha steps, sideslip steps)."""
+    return _data.training_data(H, V, duration=5.0, members=_tiny_members())
 
 
 @pytest.mark.slow
-def test_calibration_loss_gradient_matches_central_differences():
-    base, w = _synthetic_windows()
-    options = _fit.FitOptions(window=0.4, save_every=10, smoothness=3.0, ridge=0.5)
-    scales = {"V": 0.1, "gamma": 1e-3, "psi": 1e-3, "x": 0.3, "y": 0.3, "h": 0.3}
+def test_calibration_loss_gradient_matches_central_differences(tiny_data):
+    options = _fit.FitOptions(**TINY)
+    w = _fit.windows(tiny_data, options)
+    base = pm.default_params(jnp.float64)
+    scales = jax.tree.map(jnp.asarray, {"V": 0.1, "gamma": 1e-3, "psi": 1e-3, "x": 0.3, "y": 0.3, "h": 0.3})
     rng = np.random.default_rng(0)
     theta = jax.tree.map(lambda a: jnp.asarray(1e-3 * rng.standard_normal(a.shape)), _fit.initial_theta((7, 7)))
-    weights = jnp.asarray([1.0, 0.5])
-    # one compilation: the differences use the values of the same function
-    value_and_grad = jax.jit(jax.value_and_grad(lambda th: _fit.calibration_loss(th, base, w, weights, scales, options)))
-    loss = lambda th: value_and_grad(th)[0]  # noqa: E731
-    grad = value_and_grad(theta)[1]
+    weights = jnp.asarray(np.linspace(0.5, 1.0, w.coordinated.shape[0]))
+    # the same compiled function gives the values for the differences
+    loss = lambda th: float(_fit.loss_and_grad(th, base, w, weights, scales, options)[0])  # noqa: E731
+    grad = _fit.loss_and_grad(theta, base, w, weights, scales, options)[1]
     eps = 1e-6
     # table values at and between breakpoints, the per-row corrections and the time constants
     for name, index in [("cl", (3, 3)), ("cl", (4, 3)), ("cd", (3, 4)), ("cc", (3, 5)), ("col_cl", (3,)), ("col_cc", (2,)),
                         ("log_tau", (0,)), ("log_tau", (1,)), ("log_tau", (2,))]:  # fmt: skip
         plus = {**theta, name: theta[name].at[index].add(eps)}
         minus = {**theta, name: theta[name].at[index].add(-eps)}
-        fd = (float(loss(plus)) - float(loss(minus))) / (2 * eps)
+        fd = (loss(plus) - loss(minus)) / (2 * eps)
         assert float(grad[name][index]) == pytest.approx(fd, rel=1e-5, abs=1e-7), (name, index)
     assert abs(float(grad["log_tau"][0])) > 1e-3  # the time constants are not invisible to the loss
 
@@ -121,21 +114,9 @@ def test_time_constants_stay_positive_and_options_are_checked():
 # --------------------------------------------------------------------------- checkpoint and resume
 
 
-def _tiny_members():
-    members = {m.name: m for m in _data.design(0.0237)}
-    return tuple(members[n] for n in ("turn_30", "alpha_steps", "sideslip_2.5"))
-
-
-TINY = dict(window=0.5, save_every=10, iterations=(2, 3))
-
-
-@pytest.fixture(scope="module")
-def tiny_data():
-    return _data.training_data(H, V, duration=5.0, members=_tiny_members())
-
-
 def _run(data, checkpoint, **kw):
-    return calibrate_condition(H, V, _fit.FitOptions(**TINY), checkpoint=checkpoint, checkpoint_every=1, data=data, **kw)
+    return calibrate_condition(H, V, _fit.FitOptions(**TINY), checkpoint=checkpoint, checkpoint_every=1, data=data,
+                               initial=pm.default_params(jnp.float64), **kw)  # fmt: skip
 
 
 @pytest.mark.slow
@@ -164,12 +145,15 @@ def test_interrupted_calibration_resumes_to_the_same_result(tiny_data, tmp_path)
         import jax
         jax.config.update("jax_enable_x64", True)
         from jaxflight.calibrate import _fit
+        import jax.numpy as jnp
+        from jaxflight import point_mass as pm
         from jaxflight.calibrate._calibrate import calibrate_condition
         data = pickle.load(open(sys.argv[1], "rb"))
         def kill(i, n, loss):
             if i == 1:
                 os.kill(os.getpid(), signal.SIGKILL)
-        calibrate_condition({H}, {V}, _fit.FitOptions(**{TINY!r}), checkpoint=sys.argv[2], checkpoint_every=1, data=data, progress=kill)
+        calibrate_condition({H}, {V}, _fit.FitOptions(**{TINY!r}), checkpoint=sys.argv[2], checkpoint_every=1, data=data,
+                            initial=pm.default_params(jnp.float64), progress=kill)
     """)
     import pickle
 
@@ -184,7 +168,8 @@ def test_interrupted_calibration_resumes_to_the_same_result(tiny_data, tmp_path)
 
     # a checkpoint of other arguments is refused
     with pytest.raises(ValueError, match="other arguments"):
-        calibrate_condition(H, V, _fit.FitOptions(**{**TINY, "iterations": (1, 1)}), checkpoint=ck, data=tiny_data)
+        calibrate_condition(H, V, _fit.FitOptions(**{**TINY, "iterations": (1, 1)}), checkpoint=ck, data=tiny_data,
+                            initial=pm.default_params(jnp.float64))  # fmt: skip
 
 
 # --------------------------------------------------------------------------- the calibration file

@@ -114,7 +114,7 @@ def calibrate_condition(
     altitude: float, airspeed: float, options: _fit.FitOptions | None = None, *, checkpoint: str | Path | None = None,
     checkpoint_every: int = 10, duration: float = _data.DURATION, members: tuple[_data.Member, ...] | None = None,
     progress: Callable[[int, int, float], None] | None = None, note: Callable[[str], None] | None = None,
-    data: _data.TrainingData | None = None,
+    data: _data.TrainingData | None = None, initial=None,
 ) -> Calibration:  # fmt: skip
     """Calibrate the point-mass model against the rigid body at ``altitude`` (m), ``airspeed`` (m/s).
 
@@ -128,6 +128,8 @@ def calibrate_condition(
         note: called with a line of text at each phase.
         data: training data already flown (default: :func:`~jaxflight.calibrate.training_data`
             at the condition with ``duration`` and ``members``).
+        initial: the initial guess (``point_mass.Params``; default :func:`~jaxflight.calibrate.wind_tunnel_params`
+            with the time constants of the data's step responses).
     """
     _require_x64()
     t0 = time.perf_counter()
@@ -142,8 +144,9 @@ def calibrate_condition(
         bad = [n for n, s in zip(data.names, data.status) if s != 0]
         raise ValueError(f"training rollouts {bad} left the envelope at {altitude:g} m, {airspeed:g} m/s; choose another condition")
     taus = _data.step_taus(data)
-    note("wind-tunnel initial guess")
-    initial = _data.wind_tunnel_params(altitude, airspeed, taus)
+    if initial is None:
+        note("wind-tunnel initial guess")
+        initial = _data.wind_tunnel_params(altitude, airspeed, taus)
     w = _fit.windows(data, options)
     rms0 = _fit.channel_rms(initial, w, options.save_every)
     scales = jax.tree.map(jnp.asarray, _fit.scales_from(rms0))

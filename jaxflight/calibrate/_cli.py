@@ -172,8 +172,18 @@ def write_report(folder: Path, results: list, validation: dict | None, calibrati
             md += ["", f"### {label}: calibrated", ""] + _markdown_table(cal_v, alpha_deg, beta_deg)
             md += ["", f"### {label}: calibrated minus the paper's Table 1 (converted by Eqs. 36-38)", ""]
             md += _markdown_table(cal_v - ref, alpha_deg, beta_deg)
-            md += ["", f"Largest |calibrated - Table 1|: {np.max(np.abs(cal_v - ref)):.4f}; largest |calibrated - wind-tunnel "
-                   f"guess|: {np.max(np.abs(cal_v - ini)):.4f}."]  # fmt: skip
+            i, j = np.unravel_index(np.argmax(np.abs(cal_v - ref)), ref.shape)
+            md += ["", f"Largest |calibrated - Table 1|: {abs(cal_v - ref)[i, j]:.4f} at alpha {alpha_deg[i]:g} deg, beta "
+                   f"{beta_deg[j]:g} deg; largest |calibrated - wind-tunnel guess|: {np.max(np.abs(cal_v - ini)):.4f}."]  # fmt: skip
+        md += ["", "Why the tables differ from Table 1 where they do: (1) Table 1's side force is far from odd in beta "
+               "(C_Y(alpha=0) = +0.160 at beta = -5 deg against -0.058 at +5 deg), while the F-16's, and so the wind-tunnel "
+               "guess and the fit, are nearly linear and odd; (2) the wind-tunnel guess holds the elevator at its trim "
+               "deflection, whereas the rigid body re-trims the elevator at every alpha (C_Z depends on it), and the fit "
+               "moves C_L and C_D towards the trimmed values where the training data reach (about -1 to 7 deg of alpha, "
+               "|beta| up to 7.5 deg); (3) outside that range the values stay near the wind-tunnel guess (ridge and "
+               "smoothness), which is not Table 1. The time constants are equivalent lags of the rigid body's closed "
+               "inner loops, which are not first-order: the fitted tau_beta and tau_phi also absorb the overshoot and the "
+               "beta-phi coupling of the rigid body's responses, so they need not equal its 63 % step times."]  # fmt: skip
         doc["conditions"].append({"altitude_m": c.altitude, "airspeed_m_s": c.airspeed, "loss": {k: c.loss[k]["fit"] for k in c.loss},
                                   "tau_s": taus, "step_response_tau_s": c.step_taus, "seconds": c.seconds})  # fmt: skip
     paper = next((c for c in results if (c.altitude, c.airspeed) == PAPER_CONDITION), None)

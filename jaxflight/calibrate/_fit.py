@@ -214,11 +214,23 @@ def optimizer(options: FitOptions) -> optax.GradientTransformation:
 
 
 @functools.partial(jax.jit, static_argnames="options")
+def loss_and_grad(theta, base, w, weights, scales, options: FitOptions):
+    """(loss, gradient with respect to ``theta``) of :func:`calibration_loss`, compiled once per
+    window layout and options."""
+    return jax.value_and_grad(calibration_loss)(theta, base, w, weights, scales, options)
+
+
+@functools.partial(jax.jit, static_argnames="options")
+def _update(theta, opt_state, grad, mask, options: FitOptions):
+    grad = jax.tree.map(lambda g, m: g * m, grad, mask)
+    updates, opt_state = optimizer(options).update(grad, opt_state, theta)
+    return optax.apply_updates(theta, updates), opt_state
+
+
 def adam_step(theta, opt_state, mask, base, w, weights, scales, options: FitOptions):
     """One Adam step on the parameters ``mask`` frees (1 free, 0 held): returns (theta,
     opt_state, loss before the step). One compilation serves both stages (the mask and the
     window weights are arguments)."""
-    value, grad = jax.value_and_grad(calibration_loss)(theta, base, w, weights, scales, options)
-    grad = jax.tree.map(lambda g, m: g * m, grad, mask)
-    updates, opt_state = optimizer(options).update(grad, opt_state, theta)
-    return optax.apply_updates(theta, updates), opt_state, value
+    value, grad = loss_and_grad(theta, base, w, weights, scales, options)
+    theta, opt_state = _update(theta, opt_state, grad, mask, options)
+    return theta, opt_state, value
