@@ -189,6 +189,18 @@ def test_calibration_file_round_trip(tmp_path):
     assert float(q.tau_beta) == 0.37
 
 
+def test_shipped_calibration_loads_and_states_its_provenance():
+    from importlib import resources
+
+    path = resources.files("jaxflight").joinpath("data/point_mass_calibration.json")
+    doc = _file.read_calibration(path)
+    (c,) = doc["conditions"]
+    assert (c["altitude_m"], c["airspeed_m_s"]) == (H, V)
+    assert c["provenance"]["loss"]["calibrated"] < c["provenance"]["loss"]["initial"]
+    p = pm.load_params(path)
+    assert all(0.05 < float(t) < 2.0 for t in (p.tau_alpha, p.tau_beta, p.tau_phi))
+
+
 def test_schedule_interpolates_bilinearly_between_conditions(tmp_path):
     base = pm.default_params(jnp.float64)
     recs = []
