@@ -205,6 +205,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     from jaxflight.sweep._cli import add_parser as add_sweep_parser  # the sweep command
     add_sweep_parser(sub)
+
+    from jaxflight.calibrate._cli import add_parser as add_calibrate_parser
+
+    add_calibrate_parser(sub)
     return parser
 
 
