@@ -140,9 +140,8 @@ def _wrap(angle):
     return jnp.arctan2(jnp.sin(angle), jnp.cos(angle))
 
 
-def _outer(gains: Gains, s: Schedule, ap: AutopilotState, v, gamma, psi, h, y, drag, mass, g, along=1.0):
-    """Outer loops and the speed law: (alpha_c, beta_c, phi_c, T_c) and the
-    derivatives of the outer loops' states."""
+def _outer(gains: Gains, s: Schedule, ap: AutopilotState, psi, h, y):
+    """Outer loops: (alpha_c, beta_c, phi_c) and the derivatives of the outer loops' states."""
     steer = jnp.clip(gains.k_steer * (s.track - y), -gains.max_intercept, gains.max_intercept)
     e_psi = _wrap(s.heading + s.track_steer * steer - psi)
     unlimited = gains.k_psi * e_psi + gains.k_psi_i * ap.heading_int
@@ -153,12 +152,22 @@ def _outer(gains: Gains, s: Schedule, ap: AutopilotState, v, gamma, psi, h, y, d
     lead_lag = ratio * e_h + (1.0 - ratio) * ap.altitude_filter
     alpha_c = s.alpha + s.altitude_hold * (gains.k_h * lead_lag + gains.k_h_i * ap.altitude_int)
     beta_c = s.beta + s.track_hold * gains.lateral * (s.track - y)
-    law = (drag + mass * g * jnp.sin(gamma)) / along + gains.k_speed * (s.speed - v)
-    thrust_c = s.thrust + s.speed_hold * (law - s.thrust)
     # conditional integration: the heading integral stops while the bank command is limited
     heading_rate = jnp.where(jnp.abs(unlimited) < gains.max_bank, s.heading_hold * e_psi, 0.0)
     rates = dict(altitude_filter=(e_h - ap.altitude_filter) / gains.lag, altitude_int=s.altitude_hold * e_h, heading_int=heading_rate)
-    return (alpha_c, beta_c, phi_c, thrust_c), rates
+    return (alpha_c, beta_c, phi_c), rates
+
+
+def _speed_law(gains: Gains, s: Schedule, v, gamma, drag, mass, g, along):
+    """T_c (N): the speed law where ``speed_hold`` is set, else the thrust command."""
+    law = (drag + mass * g * jnp.sin(gamma)) / along + gains.k_speed * (s.speed - v)
+    return s.thrust + s.speed_hold * (law - s.thrust)
+
+
+def _with_power_rate(params, dx, x, mach, thrust_c):
+    """``dx`` with the power rate for the throttle whose steady thrust is ``thrust_c``; that throttle."""
+    throttle = _engine.throttle_at(_engine.thrust_levels(params.engine, x.h, mach), thrust_c)
+    return dx.replace(power=_engine.power_rate(x.power, _engine.commanded_power(throttle))), throttle
 
 
 def _rigid_body_angles(state):
@@ -174,7 +183,7 @@ def _rigid_body_loop(params, gains: Gains, cl: ClosedLoopState, s: Schedule, win
     # the drag along the inertial velocity needs the aerodynamic force, which
     # the derivative computes; the surfaces do not depend on it, so the thrust
     # command is formed afterwards and only the power rate is replaced.
-    (alpha_c, beta_c, phi_c, _), _ = _outer(gains, s, ap, v, gamma, psi, x.h, x.y, 0.0, params.mass, params.g)
+    (alpha_c, beta_c, phi_c), outer_rates = _outer(gains, s, ap, psi, x.h, x.y)
     e_a, e_f, e_b = alpha_c - alpha, phi_c - phi, beta_c - beta
     r_wo = x.r - ap.yaw_filter
     elevator = -(gains.k_alpha * e_a + gains.k_alpha_i * ap.alpha_int) + gains.k_q * x.q
@@ -184,11 +193,8 @@ def _rigid_body_loop(params, gains: Gains, cl: ClosedLoopState, s: Schedule, win
         params, x, _f16.Controls(jnp.zeros_like(elevator), elevator, aileron, rudder), wind, t
     )
     drag = -(force[0] * x.u + force[1] * x.v + force[2] * x.w) / v
-    along = jnp.cos(alpha) * jnp.cos(beta)
-    (_, _, _, thrust_c), outer_rates = _outer(gains, s, ap, v, gamma, psi, x.h, x.y, drag, params.mass, params.g, along)
-    levels = _engine.thrust_levels(params.engine, x.h, air.mach)
-    throttle = _engine.throttle_at(levels, thrust_c)
-    dx = dx.replace(power=_engine.power_rate(x.power, _engine.commanded_power(throttle)))
+    thrust_c = _speed_law(gains, s, v, gamma, drag, params.mass, params.g, jnp.cos(alpha) * jnp.cos(beta))
+    dx, throttle = _with_power_rate(params, dx, x, air.mach, thrust_c)
     dap = AutopilotState(
         alpha_int=e_a, phi_int=e_f, beta_int=e_b, yaw_filter=(x.r - ap.yaw_filter) / gains.washout, **outer_rates
     )
@@ -201,13 +207,11 @@ def _point_mass_loop(params, gains: Gains, cl: ClosedLoopState, s: Schedule, win
     zero = jnp.zeros_like(x.V)
     # the aerodynamic forces depend on the state only: one derivative call
     # with a placeholder thrust, then the power rate for the real command
-    (alpha_c, beta_c, phi_c, _), _ = _outer(gains, s, ap, x.V, x.gamma, x.psi, x.h, x.y, 0.0, params.mass, params.g)
+    (alpha_c, beta_c, phi_c), outer_rates = _outer(gains, s, ap, x.psi, x.h, x.y)
     dx, (_, air, _) = _pm._derivatives(params, x, _pm.Command(alpha_c, beta_c, phi_c, zero), wind, t)
     along = jnp.cos(x.alpha) * jnp.cos(x.beta)
-    (_, _, _, thrust_c), outer_rates = _outer(gains, s, ap, x.V, x.gamma, x.psi, x.h, x.y, air.drag_prime, params.mass, params.g, along)
-    levels = _engine.thrust_levels(params.engine, x.h, air.mach)
-    throttle = _engine.throttle_at(levels, thrust_c)
-    dx = dx.replace(power=_engine.power_rate(x.power, _engine.commanded_power(throttle)))
+    thrust_c = _speed_law(gains, s, x.V, x.gamma, air.drag_prime, params.mass, params.g, along)
+    dx, throttle = _with_power_rate(params, dx, x, air.mach, thrust_c)
     dap = AutopilotState(alpha_int=zero, phi_int=zero, beta_int=zero, yaw_filter=zero, **outer_rates)
     nan = jnp.full_like(zero, jnp.nan)
     return ClosedLoopState(dx, dap), Commands(alpha_c, beta_c, phi_c, thrust_c, throttle, nan, nan, nan)
