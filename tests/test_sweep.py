@@ -302,3 +302,105 @@ def test_cli_dry_run_prints_the_plan(capsys):
     assert "1,000 samples" in out and "10 chunks of 100" in out and "turbulence: Dryden" in out and "wind_speed" in out
     assert cli.main(["sweep", str(DEMO)]) == 2
     assert "--out" in capsys.readouterr().err
+
+
+# --- the closed-loop task ------------------------------------------------------
+
+AUTOPILOT = """[sweep]
+model = "point_mass"
+samples = 2
+seed = 3
+duration = 12.0
+dt = 0.01
+
+[initial]
+airspeed = 200.0
+altitude = 3000.0
+heading_deg = 0.0
+
+[wind]
+speed = { distribution = "uniform", low = 0.0, high = 10.0 }
+direction_from_deg = 90.0
+
+[maneuver]
+kind = "autopilot"
+time = [0.0, 2.0]
+heading_deg = [0.0, 20.0]
+delta_altitude = [0.0, 0.0]
+
+[output]
+sample_interval = 0.1
+trajectory_interval = 1.0
+"""
+
+
+@pytest.mark.parametrize(
+    "old, new, words",
+    [
+        ("delta_altitude = [0.0, 0.0]", "delta_altitude = [0.0, 0.0]\nthrust = [1e4, 1e4]\nspeed = [200.0, 200.0]",
+         ["[maneuver] thrust", "speed command", "not both"]),
+        ("delta_altitude = [0.0, 0.0]", "delta_altitude = [0.0, 0.0]\nphi_deg = [0.0, 10.0]", ["[maneuver] phi_deg", "heading loop"]),
+        ("delta_altitude = [0.0, 0.0]", "delta_altitude = [0.0, 0.0]\ntrack_sideslip = true", ["track_sideslip", "track command"]),
+        ("delta_altitude = [0.0, 0.0]", "delta_altitude = [0.0, 0.0]\nbank_deg = [0.0, 0.0]", ["[maneuver] bank_deg", "unknown field"]),
+        ("delta_altitude = [0.0, 0.0]", "delta_altitude = [0.0, 0.0]\nspeed = [200.0, -5.0]", ["[maneuver] speed", "> 0 m/s"]),
+        ("[maneuver]", "[params]\ntau_alpha = 0.4\n\n[maneuver]", ["[params] tau_alpha", "unknown field", "xcg"]),
+    ],
+    ids=["speed-and-thrust", "heading-and-bank", "track-sideslip-alone", "unknown-command", "negative-speed", "pm-param-on-rb"],
+)  # fmt: skip
+def test_bad_autopilot_definitions(old, new, words):
+    text = AUTOPILOT.replace(old, new)
+    if "xcg" in words:
+        text = text.replace('model = "point_mass"', 'model = "rigid_body"')
+    assert text != AUTOPILOT
+    with pytest.raises(sw.SweepConfigError) as err:
+        sw.parse_sweep(text, "ap.toml")
+    for word in words:
+        assert word in str(err.value), str(err.value)
+
+
+def _fly_sweep(text: str, tmp_path) -> sw.Results:
+    sweep = sw.parse_sweep(text, "ap.toml")
+    sw.run(sweep, tmp_path / "out")
+    return sweep, sw.load(tmp_path / "out")
+
+
+def test_autopilot_task_flies_what_fly_point_mass_flies(tmp_path):
+    """The task's shared schedule plus per-sample trim offsets against a schedule
+    built with autopilot.schedule() for that sample's trim and flown directly."""
+    from jaxflight import Wind, autopilot
+    from jaxflight import point_mass as pm
+
+    jax.config.update("jax_enable_x64", True)
+    sweep, res = _fly_sweep(AUTOPILOT, tmp_path)
+    assert list(res["status"]) == [Status.OK, Status.OK]
+    for k in range(2):
+        speed = float(res["wind_speed"][k])  # from the east: blowing towards the west
+        wind = Wind.constant(north=0.0, east=-speed, down=0.0)
+        params = pm.default_params()
+        trim = pm.trim(params, 200.0, 3000.0, 0.0, heading=0.0, wind=wind)
+        gains = autopilot.default_gains()
+        s = autopilot.schedule(
+            12.0, 0.01, alpha=float(trim.command.alpha), beta=float(trim.command.beta), speed=float(trim.state.V),
+            altitude=3000.0, altitude_hold=1.0, heading=[(0.0, 0.0), (2.0, np.radians(20.0))], heading_hold=1.0,
+        )  # fmt: skip
+        ap = autopilot.zero_autopilot_state(jnp.float64).replace(heading_int=trim.command.phi / gains.k_psi_i)
+        direct = autopilot.fly_point_mass(params, gains, trim.state, s, autopilot=ap, wind=wind, dt=0.01)
+        for name in ("x", "y", "h", "psi", "V"):
+            np.testing.assert_allclose(res[f"final_{name}"][k], getattr(direct.path, name)[-1], rtol=1e-9, atol=1e-6)
+    # the turn is under way; the altitude loop's transient in it is some 16 m
+    assert np.all(np.degrees(res["final_psi"]) > 15.0) and np.all(np.abs(res["final_h"] - 3000.0) < 30.0)
+
+
+def test_rigid_body_autopilot_task_holds_its_trim_in_a_crosswind(tmp_path):
+    """Trimmed, turned to the heading and given the wind, the F-16 flies on
+    straight and level under its autopilots: a crosswind moves it by the wind."""
+    text = AUTOPILOT.replace('model = "point_mass"', 'model = "rigid_body"').replace("duration = 12.0", "duration = 4.0")
+    text = text.replace("[maneuver]", '[params]\nxcg = { distribution = "uniform", low = 0.3, high = 0.4 }\n\n[maneuver]')
+    text = text.replace("heading_deg = [0.0, 20.0]", "heading_deg = [0.0, 0.0]").replace("heading_deg = 0.0", "track_deg = 0.0")
+    sweep, res = _fly_sweep(text, tmp_path)
+    assert list(res["status"]) == [Status.OK, Status.OK]
+    assert len(set(np.round(res["params_xcg"], 6))) == 2
+    # the ground track starts north (heading into the wind) and the course loop holds it
+    np.testing.assert_allclose(res["final_y"], 0.0, atol=1.0)
+    np.testing.assert_allclose(res["final_h"], 3000.0, atol=0.5)
+    np.testing.assert_allclose(res["final_x"], np.sqrt(200.0**2 - res["wind_speed"] ** 2) * 4.0, rtol=2e-3)

@@ -223,13 +223,20 @@ _MODELS = {
 }
 
 
+def _shifted(s: Schedule, offset: Schedule | None) -> Schedule:
+    return s if offset is None else jax.tree.map(jnp.add, s, offset)
+
+
 @functools.partial(jax.jit, static_argnames=("model", "dt", "save_every", "checkpoint", "check_envelope"))
-def _run(params, gains, initial, sched, wind, *, model, dt, save_every, checkpoint, check_envelope):
+def _run(params, gains, initial, sched, wind, offset=None, *, model, dt, save_every, checkpoint, check_envelope):
+    """The closed-loop rollout. ``offset``: an optional Schedule of scalars added
+    to every step's commands (a per-aircraft trim value under ``vmap`` while
+    the per-step ``sched`` stays shared, instead of one copy per aircraft)."""
     loop, envelope, flight_path_at = _MODELS[model]
     n = sched.alpha.shape[0]
 
     def field(t, y, s):
-        return loop(params, gains, y, s, wind, t)[0]
+        return loop(params, gains, y, _shifted(s, offset), wind, t)[0]
 
     def check(t, y):
         return envelope(params, y.aircraft, wind, t)
@@ -240,7 +247,7 @@ def _run(params, gains, initial, sched, wind, *, model, dt, save_every, checkpoi
     )  # fmt: skip
     index = jnp.minimum(jnp.arange(traj.time.shape[0]) * save_every, n - 1)
     s_saved = jax.tree.map(lambda a: a[index], sched)
-    commands = jax.vmap(lambda y, s, t: loop(params, gains, y, s, wind, t)[1])(traj.state, s_saved, traj.time)
+    commands = jax.vmap(lambda y, s, t: loop(params, gains, y, _shifted(s, offset), wind, t)[1])(traj.state, s_saved, traj.time)
     path = jax.vmap(lambda y, t: flight_path_at(params, y.aircraft, t, wind))(traj.state, traj.time)
     return ClosedLoopResult(trajectory=traj, path=path, commands=commands)
 
@@ -261,9 +268,20 @@ def _prepare(gains, sched, wind, dt, dtype):
     return cast(gains), cast(sched), check_wind(wind), dt
 
 
+def _offset(offset: Schedule | None, dtype) -> Schedule | None:
+    if offset is None:
+        return None
+    if not isinstance(offset, Schedule):
+        raise TypeError(f"offset must be a jaxflight.autopilot.Schedule of scalars, got {type(offset).__name__}")
+    shapes = {jnp.shape(leaf) for leaf in jax.tree.leaves(offset)}
+    if shapes != {()}:
+        raise ValueError(f"offset fields must be scalars (one value added at every step; vmap for a batch), got shapes {shapes}")
+    return jax.tree.map(lambda a: jnp.asarray(a, dtype), offset)
+
+
 def fly_rigid_body(
     params, gains: Gains, initial, schedule: Schedule, *, autopilot=None, wind: Wind | None = None, dt: float = 0.01,
-    save_every: int = 1, checkpoint: int | str | None = "auto", check_envelope: bool = True,
+    save_every: int = 1, checkpoint: int | str | None = "auto", check_envelope: bool = True, offset: Schedule | None = None,
 ) -> ClosedLoopResult:  # fmt: skip
     """Fly the F-16 under its autopilots along ``schedule`` (one aircraft; ``vmap`` for many).
 
@@ -279,6 +297,10 @@ def fly_rigid_body(
         wind: a :class:`~jaxflight.Wind` (default calm).
         dt: RK4 step (s); the paper's inner loops need dt <= 0.02 s.
         save_every, checkpoint, check_envelope: as in :func:`jaxflight.f16.simulate`.
+        offset: an optional :class:`Schedule` of scalars (SI, like the
+            schedule's fields) added to every step's commands, e.g. each
+            aircraft's trim alpha under ``vmap`` while one per-step
+            ``schedule`` is shared by the batch (not copied per aircraft).
 
     Returns:
         :class:`ClosedLoopResult` (trajectory, FlightPath, commands at the saved times).
@@ -292,13 +314,13 @@ def fly_rigid_body(
     _f16._check(params, initial, f16.Controls(*(jnp.zeros((), dtype),) * 4))
     if autopilot is None:
         autopilot = rigid_body_autopilot_state(gains, f16.Controls(initial.power * 0.0, initial.elevator, initial.aileron, initial.rudder))
-    return _run(params, gains, ClosedLoopState(initial, autopilot), schedule, wind, model="rigid_body", dt=dt,
+    return _run(params, gains, ClosedLoopState(initial, autopilot), schedule, wind, _offset(offset, dtype), model="rigid_body", dt=dt,
                 save_every=save_every, checkpoint=checkpoint, check_envelope=check_envelope)  # fmt: skip
 
 
 def fly_point_mass(
     params, gains: Gains, initial, schedule: Schedule, *, autopilot=None, wind: Wind | None = None, dt: float = 0.01,
-    save_every: int = 1, checkpoint: int | str | None = "auto", check_envelope: bool = True,
+    save_every: int = 1, checkpoint: int | str | None = "auto", check_envelope: bool = True, offset: Schedule | None = None,
 ) -> ClosedLoopResult:  # fmt: skip
     """Fly the point-mass model under the speed law and outer loops along ``schedule``.
 
@@ -315,5 +337,5 @@ def fly_point_mass(
     _pm._check(params, initial, pm.Command(*(jnp.zeros((), dtype),) * 4))
     if autopilot is None:
         autopilot = zero_autopilot_state(dtype)
-    return _run(params, gains, ClosedLoopState(initial, autopilot), schedule, wind, model="point_mass", dt=dt,
+    return _run(params, gains, ClosedLoopState(initial, autopilot), schedule, wind, _offset(offset, dtype), model="point_mass", dt=dt,
                 save_every=save_every, checkpoint=checkpoint, check_envelope=check_envelope)  # fmt: skip

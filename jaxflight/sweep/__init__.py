@@ -14,7 +14,7 @@ The command line: ``jaxflight sweep FILE --out DIR [--resume] [--samples N]
 :func:`register_task`.
 """
 
-from jaxflight.sweep import _point_mass  # noqa: F401  (registers the point-mass "schedule" task)
+from jaxflight.sweep import _autopilot, _point_mass  # noqa: F401  (register the "schedule" and "autopilot" tasks)
 from jaxflight.sweep._config import Distribution, Sweep, SweepConfigError, Turbulence, load_sweep, parse_sweep
 from jaxflight.sweep._run import Plan, draw, plan, run
 from jaxflight.sweep._store import Results, SweepFolderError, load

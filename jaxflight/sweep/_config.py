@@ -6,7 +6,7 @@ A sweep file has these tables (``sweeps/*.toml`` are examples)::
     [initial]      the flight condition the task trims at: airspeed (m/s), altitude (m), ...
     [wind]         speed (m/s), direction_from_deg, down (m/s), shear_exponent, reference_altitude (m)
     [wind.turbulence]  Dryden turbulence: form, wind_speed_6m or sigma (m/s), dt (s)
-    [params]       dispersions of the model's parameters (mass kg, tau_* s, *_scale)
+    [params]       dispersions of the model's parameters (mass kg; tau_* s, *_scale for the point mass; xcg for the rigid body)
     [maneuver]     kind = a registered task, and that task's own settings
     [output]       sample_interval (s), trajectory_interval (s)
 
@@ -173,7 +173,7 @@ class Sweep:
 
     Attributes:
         name: a label.
-        model: the model a registered task flies (``"point_mass"``).
+        model: the model a registered task flies (``"point_mass"`` or ``"rigid_body"``).
         maneuver: the registered task's name (``[maneuver] kind``).
         settings: that task's parsed, hashable settings.
         samples: number of samples.

@@ -63,13 +63,37 @@ STATE_UNITS = {
 def parse(document: dict, loc: Locator, duration: float) -> tuple:
     """Validate ``[maneuver]`` (and heading/track of ``[initial]``) into
     ``(interpolation, times, ((field, is_offset, values), ...))`` in SI."""
-    initial = document.get("initial", {})
-    if isinstance(initial, dict) and "heading_deg" in initial and "track_deg" in initial:
-        raise loc.error(("initial", "track_deg"), "give heading_deg (relative to the air) or track_deg (over the ground), not both")
+    check_initial(document, loc)
     table = {k: v for k, v in document["maneuver"].items() if k != "kind"}
     keys = {"interpolation", "time"} | {f"{p}{c}{'_deg' if c != 'thrust' else ''}" for c in COMMANDS for p in ("", "delta_")}
     check_keys(loc, ("maneuver",), table, keys, '[maneuver] kind = "schedule"')
-    interpolation = table.get("interpolation", "linear")
+    interpolation, times = parse_times(loc, table, duration)
+    commands = []
+    for field, factor in COMMANDS.items():
+        suffix = "_deg" if field != "thrust" else ""
+        given = [k for k in (f"{field}{suffix}", f"delta_{field}{suffix}") if k in table]
+        if len(given) == 2:
+            raise loc.error(("maneuver", given[1]), f"give {given[0]} (absolute) or {given[1]} (offset from the trim), not both")
+        if not given:
+            continue
+        key = given[0]
+        values = parse_values(loc, table, key, times, "deg" if suffix else "N")
+        if field == "thrust" and not key.startswith("delta_") and min(values) < 0:
+            raise loc.error(("maneuver", key), "thrust commands must be >= 0 N")
+        commands.append((field, key.startswith("delta_"), tuple(v * factor for v in values)))
+    return interpolation, tuple(times), tuple(commands)
+
+
+def check_initial(document: dict, loc: Locator) -> None:
+    """``[initial]``: a heading or a track, not both."""
+    initial = document.get("initial", {})
+    if isinstance(initial, dict) and "heading_deg" in initial and "track_deg" in initial:
+        raise loc.error(("initial", "track_deg"), "give heading_deg (relative to the air) or track_deg (over the ground), not both")
+
+
+def parse_times(loc: Locator, table: dict, duration: float, default: str = "linear") -> tuple[str, tuple[float, ...]]:
+    """``[maneuver]``'s ``interpolation`` and ``time`` (s) list, validated."""
+    interpolation = table.get("interpolation", default)
     if interpolation not in ("linear", "step"):
         raise loc.error(("maneuver", "interpolation"), f'must be "linear" or "step", got {interpolation!r}')
     times = table.get("time", [0.0])
@@ -80,29 +104,22 @@ def parse(document: dict, loc: Locator, duration: float) -> tuple:
         raise loc.error(("maneuver", "time"), "must start at 0 s and increase strictly")
     if times[-1] > duration:
         raise loc.error(("maneuver", "time"), f"ends at {times[-1]:g} s, after the flight ([sweep] duration {duration:g} s)")
-    commands = []
-    for field, factor in COMMANDS.items():
-        suffix = "_deg" if field != "thrust" else ""
-        given = [k for k in (f"{field}{suffix}", f"delta_{field}{suffix}") if k in table]
-        if len(given) == 2:
-            raise loc.error(("maneuver", given[1]), f"give {given[0]} (absolute) or {given[1]} (offset from the trim), not both")
-        if not given:
-            continue
-        key = given[0]
-        values = table[key]
-        if not isinstance(values, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
-            raise loc.error(("maneuver", key), f"must be a list of numbers ({'deg' if suffix else 'N'}), one per time")
-        if len(values) != len(times):
-            raise loc.error(("maneuver", key), f"has {len(values)} values for {len(times)} times")
-        if not all(math.isfinite(v) for v in values):
-            raise loc.error(("maneuver", key), "values must be finite")
-        if field == "thrust" and not key.startswith("delta_") and min(values) < 0:
-            raise loc.error(("maneuver", key), "thrust commands must be >= 0 N")
-        commands.append((field, key.startswith("delta_"), tuple(float(v) * factor for v in values)))
-    return interpolation, tuple(times), tuple(commands)
+    return interpolation, tuple(times)
 
 
-def _schedule(interpolation: str, times: jnp.ndarray, values: jnp.ndarray, t: jnp.ndarray) -> jnp.ndarray:
+def parse_values(loc: Locator, table: dict, key: str, times: tuple, unit: str) -> list[float]:
+    """A command list of ``[maneuver]``: finite numbers, one per time (in the file's unit)."""
+    values = table[key]
+    if not isinstance(values, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        raise loc.error(("maneuver", key), f"must be a list of numbers ({unit}), one per time")
+    if len(values) != len(times):
+        raise loc.error(("maneuver", key), f"has {len(values)} values for {len(times)} times")
+    if not all(math.isfinite(v) for v in values):
+        raise loc.error(("maneuver", key), "values must be finite")
+    return [float(v) for v in values]
+
+
+def schedule_at(interpolation: str, times: jnp.ndarray, values: jnp.ndarray, t: jnp.ndarray) -> jnp.ndarray:
     if interpolation == "linear":
         return jnp.interp(t, times, values)
     k = jnp.clip(jnp.searchsorted(times, t, side="right") - 1, 0, times.shape[0] - 1)
@@ -116,7 +133,7 @@ def _default_params(dtype: str) -> pm.Params:
         return pm.default_params(dtype)
 
 
-def _params(sample: Sample, dtype: str) -> pm.Params:
+def sample_params(sample: Sample, dtype: str) -> pm.Params:
     params = _default_params(dtype)
     x = sample.inputs
     changes = {name: x[f"params_{name}"] for name in ("mass", *pm.TAU_NAMES) if f"params_{name}" in x}
@@ -127,7 +144,7 @@ def _params(sample: Sample, dtype: str) -> pm.Params:
     return params.replace(**changes)
 
 
-def _heading(sample: Sample, airspeed, altitude, gamma):
+def initial_heading(sample: Sample, airspeed, altitude, gamma):
     """The air-relative course at t = 0: given, or the one whose ground track in
     the mean wind is ``initial_track`` (the wind-correction angle)."""
     x = sample.inputs
@@ -144,10 +161,10 @@ def fly(settings: tuple, sample: Sample, timing: Timing) -> Flight:
     interpolation, times, commands = settings
     dtype = as_dtype(timing)
     x = sample.inputs
-    params = _params(sample, timing.dtype)
+    params = sample_params(sample, timing.dtype)
     airspeed, altitude, gamma = x["initial_airspeed"], x["initial_altitude"], x["initial_gamma"]
     trim = pm.trim(
-        params, airspeed, altitude, gamma, bank=x.get("initial_bank"), heading=_heading(sample, airspeed, altitude, gamma),
+        params, airspeed, altitude, gamma, bank=x.get("initial_bank"), heading=initial_heading(sample, airspeed, altitude, gamma),
         wind=sample.mean_wind,
     )  # fmt: skip
     grid = jnp.asarray(times, dtype)
@@ -160,7 +177,7 @@ def fly(settings: tuple, sample: Sample, timing: Timing) -> Flight:
             base = getattr(trim.command, field)
             if field in tables:
                 offset, values = tables[field]
-                value = _schedule(interpolation, grid, values, t)
+                value = schedule_at(interpolation, grid, values, t)
                 out[field] = base + value if offset else value
             else:
                 out[field] = base
