@@ -133,7 +133,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
     only = tuple(name.strip() for item in (args.only or []) for name in item.split(",") if name.strip()) or None
     start = time.perf_counter()
-    metrics = reproduce(args.out, only=only, dt=args.dt, float32=args.float32, progress=not args.quiet)
+    metrics = reproduce(args.out, only=only, dt=args.dt, float32=args.float32, progress=not args.quiet, tables=args.tables)
     checks = metrics["checks"]
     short = [c for c in checks if not c["holds"]]
     print(f"Wrote {args.out}/report.md, metrics.json and the figures in {time.perf_counter() - start:.0f} s; "
@@ -193,6 +193,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help=f"run only these experiments (repeat or comma-separate): {', '.join(EXPERIMENTS)}")  # fmt: skip
     rep.add_argument("--dt", type=_positive(float), default=0.01, help="RK4 step, s (default 0.01; a step too large for stability is refused)")
     rep.add_argument("--float32", action="store_true", help="compute in float32 (default float64)")
+    rep.add_argument("--tables", choices=("calibrated", "paper"), default="calibrated",
+                     help="point-mass tables: the shipped calibration against this F-16 (default), or the paper's Table 1 as printed")
     rep.add_argument("--quiet", action="store_true", help="no progress bar")
     rep.set_defaults(run=_reproduce)
 

@@ -65,6 +65,11 @@ def test_metrics_json_has_the_documented_layout(produced):
     for key in ("rise_time_s", "overshoot_pct", "settling_time_s", "steady_state_error_pct"):
         assert isinstance(rb[key], float)
     assert on_disk["settings"]["dt_s"] == 0.01 and on_disk["settings"]["experiments"] == list(RUN)
+    # the comparison flies the shipped calibration; the same maneuvers with Table 1 come beside it
+    assert on_disk["settings"]["tables"] == "calibrated"
+    paper = on_disk["maneuvers_paper_tables"]
+    assert set(paper) == set(on_disk["maneuvers"])
+    assert paper["maneuver_3"]["max_horizontal_distance_m"] != on_disk["maneuvers"]["maneuver_3"]["max_horizontal_distance_m"]
 
 
 def test_checks_say_what_they_measured(produced):
@@ -101,12 +106,13 @@ def test_maneuver_3_holds_altitude_and_returns_to_heading_zero(histories):
 def test_altitude_hold_finds_each_models_trim_alpha(histories):
     # the loop starts from alpha = 0; at the end (wings level again, 3000 m) each model must fly at
     # the alpha of its own level trim, found here independently by the trim routines
-    params, p = f16.default_params(), pm.default_params()
+    # (the study flies the calibrated point-mass tables, which trim 0.19 deg below Table 1)
+    params, p = f16.default_params(), pm.calibrated_params()
     rb_alpha = float(f16.air_data(params, f16.trim(params, 200.0, 3000.0).state).alpha)
     pm_alpha = float(pm.trim(p, 200.0, 3000.0).command.alpha)
     for model, alpha in (("rigid_body", rb_alpha), ("point_mass", pm_alpha)):
         a = histories["maneuver_3"][model].path.alpha[-1]
-        assert float(a) == pytest.approx(alpha, abs=math.radians(0.25))
+        assert float(a) == pytest.approx(alpha, abs=math.radians(0.1))
 
 
 def test_crab_points_into_the_wind_and_wing_low_along_the_runway(histories):
@@ -160,6 +166,15 @@ def test_bad_options_exit_nonzero_with_a_message(tmp_path, capsys, args, message
     assert cli.main(["reproduce", "--out", str(out), "--quiet", *args]) == 2
     assert message in capsys.readouterr().err
     assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_unknown_tables_are_refused(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["reproduce", "--out", str(tmp_path / "res"), "--tables", "mine"])
+    assert exit_.value.code == 2 and "invalid choice: 'mine'" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="unknown tables 'mine'; choose from calibrated, paper"):
+        study.reproduce(tmp_path / "res", tables="mine")
+    assert not list(tmp_path.iterdir())
 
 
 def test_an_interrupted_run_leaves_nothing_that_looks_finished(produced, monkeypatch, tmp_path):

@@ -17,13 +17,13 @@ from jaxflight.point_mass._model import (
     envelope_status,
     outputs,
 )
-from jaxflight.point_mass._file import load_params
+from jaxflight.point_mass._file import calibrated_params, load_params
 from jaxflight.point_mass._params import TAU_NAMES, Params, body_to_wind_coefficients, default_params, paper_table1
 from jaxflight.point_mass._simulate import flight_path, fly, simulate
 from jaxflight.point_mass._trim import RESIDUALS, TrimResult, trim
 
 __all__ = [
     "MAX_GAMMA", "MIN_AIRSPEED", "RESIDUALS", "TABLE_EDGE_TOLERANCE", "TAU_NAMES", "Command", "Outputs", "Params",
-    "State", "TrimResult", "body_to_wind_coefficients", "default_params", "derivatives", "envelope_status",
+    "State", "TrimResult", "body_to_wind_coefficients", "calibrated_params", "default_params", "derivatives", "envelope_status",
     "flight_path", "fly", "load_params", "outputs", "paper_table1", "simulate", "trim",
 ]  # fmt: skip

@@ -201,3 +201,26 @@ def load_params(path, altitude: float | None = None, airspeed: float | None = No
     tau = lambda k: jnp.asarray(mix(lambda c: c["tau_s"][k]), dtype)  # noqa: E731
     return base.replace(cl=table("cl"), cd=table("cd"), cc=table("cc"), tau_alpha=tau("alpha"), tau_beta=tau("beta"),
                         tau_phi=tau("phi")).check()  # fmt: skip
+
+
+SHIPPED_CALIBRATION = "point_mass_calibration.json"
+"""The calibration shipped in ``jaxflight/data``: the paper's flight
+condition (3000 m, 200 m/s), fitted by ``jaxflight calibrate`` to rigid-body
+rollouts (coordinated turns, alpha and sideslip steps, flat turns; the
+paper's maneuvers 1-3 held out)."""
+
+
+def calibrated_params(altitude: float | None = None, airspeed: float | None = None, dtype=None):
+    """Point-mass params with the shipped calibrated tables and time constants.
+
+    :func:`~jaxflight.point_mass.default_params` holds the paper's Table 1,
+    fitted by its authors to their rigid body; these are fitted to this
+    package's F-16 (see ``jaxflight calibrate``). ``altitude`` (m) and
+    ``airspeed`` (m/s) pick a condition of a schedule (the shipped file holds
+    one condition, used everywhere).
+    """
+    from importlib import resources
+
+    path = resources.files("jaxflight") / "data" / SHIPPED_CALIBRATION
+    with resources.as_file(path) as file:
+        return load_params(file, altitude, airspeed, dtype)

@@ -118,6 +118,7 @@ class Setup:
     pm_trim: pm.TrimResult
     dtype: object
     dt: float
+    tables: str = "calibrated"
 
     @property
     def rb_alpha(self) -> float:
@@ -148,7 +149,7 @@ def stability_limit(s: "Setup") -> tuple[float, complex]:
     eigs = []
     for loop, x, params in (
         (cl._rigid_body_loop, s.rb_trim.state, f16.default_params()),
-        (cl._point_mass_loop, s.pm_trim.state, pm.default_params()),
+        (cl._point_mass_loop, s.pm_trim.state, point_mass_params(s.tables)),
     ):
         x = jax.tree.map(lambda a: jnp.asarray(a, jnp.float64), x)
         start = cl.ClosedLoopState(x, cl.zero_autopilot_state(jnp.float64))
@@ -196,19 +197,35 @@ def check_dt(dt: float) -> float:
     return dt
 
 
-def setup(dt: float = 0.01, float32: bool = False, gains: Gains | None = None) -> Setup:
+TABLES = ("calibrated", "paper")
+"""The point-mass tables the study can fly: ``"calibrated"`` (the shipped
+calibration against this F-16, :func:`jaxflight.point_mass.calibrated_params`)
+or ``"paper"`` (the paper's Table 1 and time constants, fitted by its authors
+to their own rigid body)."""
+
+
+def point_mass_params(tables: str, dtype=None) -> pm.Params:
+    """The point-mass params of ``tables`` (one of :data:`TABLES`)."""
+    if tables == "calibrated":
+        return pm.calibrated_params(ALTITUDE, AIRSPEED, dtype)
+    if tables == "paper":
+        return pm.default_params(dtype)
+    raise ValueError(f"tables must be one of {', '.join(TABLES)}, got {tables!r}")
+
+
+def setup(dt: float = 0.01, float32: bool = False, gains: Gains | None = None, tables: str = "calibrated") -> Setup:
     """Both models trimmed at 3000 m, 200 m/s (trims in float64, then cast)."""
     from jaxflight.autopilot import default_gains
 
     dt = check_dt(dt)
-    rb_params64, pm_params64 = f16.default_params(), pm.default_params()
+    rb_params64, pm_params64 = f16.default_params(), point_mass_params(tables)
     rb_trim, pm_trim = f16.trim(rb_params64, AIRSPEED, ALTITUDE), pm.trim(pm_params64, AIRSPEED, ALTITUDE)
     dtype = jnp.float32 if float32 else jnp.float64
     cast = lambda tree: jax.tree.map(lambda a: jnp.asarray(a, dtype) if jnp.issubdtype(jnp.result_type(a), jnp.floating) else a, tree)  # noqa: E731
     gains = default_gains() if gains is None else gains
     return Setup(
-        rb_params=f16.default_params(dtype), pm_params=pm.default_params(dtype), gains=gains.astype(dtype),
-        rb_trim=cast(rb_trim), pm_trim=cast(pm_trim), dtype=dtype, dt=dt,
+        rb_params=f16.default_params(dtype), pm_params=point_mass_params(tables, dtype), gains=gains.astype(dtype),
+        rb_trim=cast(rb_trim), pm_trim=cast(pm_trim), dtype=dtype, dt=dt, tables=tables,
     )  # fmt: skip
 
 
@@ -348,7 +365,7 @@ def _maneuver_inputs(s: Setup, name: str):
         beta = beta_crab if name == "crab" else [(0.0, beta_crab), (APPROACH_START, 0.0)]
         ch = dict(alpha=0.0, beta=beta, speed=ground, altitude=ALTITUDE - descent, altitude_hold=1.0, heading_hold=1.0,
                   heading=0.0, track=0.0, track_steer=1.0)  # fmt: skip
-        pm_x = pm.trim(pm.default_params(), AIRSPEED, ALTITUDE, heading=heading, wind=Wind.constant(*wind)).state
+        pm_x = pm.trim(point_mass_params(s.tables), AIRSPEED, ALTITUDE, heading=heading, wind=Wind.constant(*wind)).state
         pm_x = jax.tree.map(lambda a: jnp.asarray(a, s.dtype), pm_x)
         rb_x = _rigid_body_state_in_wind(s, heading, wind)
         # the altitude loop's integrator starts at each model's trim alpha
@@ -394,8 +411,9 @@ def run_maneuvers(s: Setup, names: tuple[str, ...]) -> dict:
 
 
 def run(names: tuple[str, ...], dt: float = 0.01, float32: bool = False, progress: Callable[[str], None] | None = None,
-        gains: Gains | None = None) -> dict:  # fmt: skip
-    """Run the named experiments; returns {name: results} (NumPy arrays)."""
+        gains: Gains | None = None, tables: str = "calibrated") -> dict:  # fmt: skip
+    """Run the named experiments with the point-mass ``tables`` (:data:`TABLES`);
+    returns {name: results} (NumPy arrays)."""
     unknown = [n for n in names if n not in EXPERIMENTS]
     if unknown:
         raise ValueError(f"unknown experiment(s) {unknown}; choose from {list(EXPERIMENTS)}")
@@ -404,7 +422,7 @@ def run(names: tuple[str, ...], dt: float = 0.01, float32: bool = False, progres
     if gains is None:
         check_dt_stable(dt)
     note("trimming both models")
-    s = setup(dt, float32, gains)
+    s = setup(dt, float32, gains, tables)
     if gains is not None:
         check_dt_stable(dt, s)
     results = {}
@@ -423,4 +441,4 @@ def run(names: tuple[str, ...], dt: float = 0.01, float32: bool = False, progres
     return results
 
 
-__all__ = ["EXPERIMENTS", "MANEUVERS", "STEPS", "run"]
+__all__ = ["EXPERIMENTS", "MANEUVERS", "STEPS", "TABLES", "point_mass_params", "run"]
