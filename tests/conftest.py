@@ -41,3 +41,17 @@ jax.config.update("jax_numpy_rank_promotion", "raise")
 settings.register_profile("jaxflight", max_examples=50, deadline=None)
 settings.register_profile("thorough", max_examples=1000, deadline=None)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "jaxflight"))
+
+
+import pytest  # noqa: E402
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Groups for ``pytest -n auto --dist loadgroup`` (the README's command): a
+    module's tests run on one worker, so its module fixtures are built once,
+    except the notebooks, each a group of its own (the calibration notebook
+    is the longest single test and would otherwise hold the other two)."""
+    for item in items:
+        module = item.module.__name__
+        item.add_marker(pytest.mark.xdist_group(name=item.nodeid if module.endswith("test_notebooks") else module))

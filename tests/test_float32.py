@@ -1,4 +1,5 @@
 """float32 works end to end; its deviation from float64 is measured and bounded.
+(The float32 gradient of a rollout is in test_simulate.py, beside the float64 one it is compared with.)
 
 Measured on the development machine (60 s at dt 0.01 s, trimmed at 200 m/s
 and 3000 m): level flight deviates from float64 by 0.19 m/s in airspeed,
@@ -42,25 +43,3 @@ def test_float32_tracks_float64_over_60_s(turn_rate):
     }
     for key, bound in BOUNDS.items():
         assert deviation[key] < bound, (key, deviation)
-
-
-def test_float32_gradient_is_finite_and_close():
-    def loss(dtype):
-        params = f16.default_params(dtype)
-        trim = f16.trim(params, 200.0, 3000.0)
-
-        def f(delta):
-            # the controls and horizon of tests/test_simulate.py's gradient tests, so that
-            # the float64 gradient reuses their compiled rollout
-            c = trim.controls.replace(elevator=trim.controls.elevator + delta[0], throttle=trim.controls.throttle + delta[1])
-            return jnp.mean((f16.simulate(params, trim.state, c, n_steps=100).state.h - 3000.0) ** 2)
-
-        return f
-
-    # an offset large enough that the altitude error is far above float32's
-    # resolution of 3000 m (2.4e-4 m)
-    g32 = jax.grad(loss(jnp.float32))(jnp.asarray([5e-3, 0.05], jnp.float32))
-    g64 = jax.grad(loss(jnp.float64))(jnp.asarray([5e-3, 0.05], jnp.float64))
-    assert g32.dtype == jnp.float32 and bool(jnp.all(jnp.isfinite(g32)))
-    assert float(g32[0]) == pytest.approx(float(g64[0]), rel=1e-2)
-    assert float(g32[1]) == pytest.approx(float(g64[1]), rel=1e-2)

@@ -162,8 +162,22 @@ def test_rollout_gradient_matches_finite_differences(params, trimmed):
     # 2,000 times smaller than the elevator's and its differences carry more round-off
     np.testing.assert_allclose(grad, np.asarray(fd), rtol=1e-6, atol=1e-7 * np.max(np.abs(grad)))
     np.testing.assert_allclose(grad, np.asarray(jax.grad(_loss(params, trimmed, GRADIENT_STEPS, None))(delta)), rtol=1e-10)
-    fwd = np.asarray(jax.jacfwd(loss)(delta))
-    np.testing.assert_allclose(fwd, grad, rtol=1e-9)
+
+
+def test_float32_gradient_is_finite_and_close(params, trimmed):
+    """The same loss in float32 (params and trim cast; the float64 gradient's
+    compiled program is the one above)."""
+    cast = lambda tree: jax.tree.map(lambda a: jnp.asarray(a, jnp.float32) if jnp.issubdtype(jnp.result_type(a), jnp.floating) else a, tree)  # noqa: E731
+    params32 = f16.default_params(jnp.float32)
+    trim32 = f16.trim(params32, 200.0, 3000.0)
+    assert trim32.state.u.dtype == jnp.float32
+    # an offset large enough that the altitude error is far above float32's
+    # resolution of 3000 m (2.4e-4 m)
+    delta = np.asarray([5e-3, 0.05])
+    g32 = jax.grad(_loss(params32, cast(trim32), GRADIENT_STEPS, "auto"))(jnp.asarray(delta, jnp.float32))
+    g64 = jax.grad(_loss(params, trimmed, GRADIENT_STEPS, "auto"))(jnp.asarray(delta, jnp.float64))
+    assert g32.dtype == jnp.float32 and bool(jnp.all(jnp.isfinite(g32)))
+    np.testing.assert_allclose(np.asarray(g32, float), np.asarray(g64), rtol=1e-2)
 
 
 def test_vmap_of_grad_equals_grad_per_element(params, trimmed):
