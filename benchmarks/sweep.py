@@ -97,12 +97,14 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="4,000 flights in chunks of 2,000")
     parser.add_argument("--sweep", type=Path, default=ROOT / "sweeps" / "crosswind_approach.toml", help="the sweep file")
     parser.add_argument("--samples", type=int, default=None, help="number of flights (default 100,000)")
-    parser.add_argument("--chunk-size", type=int, default=None, help="flights per chunk (default 20,000)")
+    parser.add_argument("--chunk-size", type=int, default=None,
+                        help="flights per chunk (default: the sweep file's, 4,096 for crosswind_approach.toml; on the "
+                             "2-core CPU 2,000-4,096 flew 1.6 times faster per flight than 10,000, and 20,000 hung in XLA)")
     parser.add_argument("--host-devices", type=int, default=None, help="host CPU devices (default: one per core)")
     parser.add_argument("--json", type=Path, default=None, help="write the records to this file")
     args = parser.parse_args()
     samples = args.samples or (4_000 if args.quick else 100_000)
-    chunk = args.chunk_size or (2_000 if args.quick else 20_000)
+    chunk = args.chunk_size or (2_000 if args.quick else sw.load_sweep(args.sweep).chunk_size)
     out = Path(tempfile.mkdtemp(prefix="jaxflight-sweep-bench-")) / "results"
     try:
         print(f"sweep of {samples:,} flights in chunks of {chunk:,} over {HOST_DEVICES} host device(s)", file=sys.stderr)

@@ -7,8 +7,9 @@ the other inputs of the file. A chunk of sample indices is padded to a
 multiple of the device count (the padding samples are flown and dropped;
 the last chunk is padded to the others' size, so that one program serves all),
 sharded over all of ``jax.devices()`` along a 1-D mesh, and flown with one
-``jit(vmap(...))``, with the calm-air nominal flight as one more row (the
-deviations refer to it). Every sample's arithmetic is the same whatever its
+``jit(shard_map(vmap(...)))``; each device flies the calm-air nominal flight
+(the deviations refer to it) as one more row of its shard, so no data moves
+between devices. Every sample's arithmetic is the same whatever its
 neighbours, so results are identical for any chunk size and for any number
 of devices from two up. One device against several differs in the last bits
 (measured: at most a few ulp, about 1e-13 m in position after 30 s): XLA
@@ -197,7 +198,7 @@ class Plan:
     Attributes:
         sweep: the sweep.
         devices: the devices the chunks are sharded over (descriptions).
-        chunk_batch: rows flown per full chunk: its samples, the nominal flight, and padding to a multiple of the devices.
+        chunk_batch: rows flown per full chunk: its samples and padding to a multiple of the devices (each\n            device flies the nominal flight besides).
         done: chunks already done in the output folder (when given).
         out: the output folder, or None.
     """
@@ -215,7 +216,7 @@ class Plan:
             f"sweep {s.name!r} ({s.source or 'no file'}; identity {s.digest})",
             f"  model {s.model}, task {s.maneuver!r}: {task.description}",
             f"  {s.samples:,} samples, seed {s.seed}; {s.duration:g} s at dt {s.dt:g} s ({s.n_steps:,} RK4 steps each), {s.dtype}",
-            f"  {s.n_chunks:,} chunks of {s.chunk_size:,} ({self.chunk_batch:,} flown per chunk) over {len(self.devices)} device(s): "
+            f"  {s.n_chunks:,} chunks of {s.chunk_size:,} ({self.chunk_batch:,} flown per chunk, and the nominal flight on each device) over {len(self.devices)} device(s): "
             + ", ".join(self.devices),
             f"  metrics from states every {s.sample_interval:g} s; trajectories stored every {s.trajectory_interval:g} s",
             "  inputs:",
@@ -266,32 +267,42 @@ NOMINAL_FIELDS = ("x", "y", "h", "psi")
 """State fields of the nominal flight kept in ``nominal.npz`` (with its time)."""
 
 
-def chunk_function(sweep: Sweep) -> Callable:
+def chunk_function(sweep: Sweep, mesh=None) -> Callable:
     """The jitted flight of a chunk: ``indices -> (columns, nominal)``.
 
-    The last index must be -1, the nominal flight, flown in the same batch
-    (one compiled program for both); its trajectory is what each sample's
-    deviation is measured from, and it is returned as ``nominal`` (time and
-    the :data:`NOMINAL_FIELDS` at the saved times).
+    Each device flies its shard of ``indices`` and, as one more row of the
+    same batch, the nominal flight (index -1), from which its samples'
+    deviations are measured: no data moves between devices (a program that
+    broadcast one device's nominal row to the others deadlocked XLA's CPU
+    collectives at 20,000 rows per chunk). ``nominal`` holds each device's
+    copy (identical) of the time and the :data:`NOMINAL_FIELDS` at the saved
+    times, with a leading device axis. ``mesh``: a 1-D mesh with axis
+    ``"batch"`` (default: one device, no sharding).
     """
     task = get_task(sweep.model, sweep.maneuver)
     timing = _timing(sweep)
 
-    @jax.jit
-    def fly_chunk(indices):
-        samples = jax.vmap(lambda i: draw(sweep, i))(indices)
+    def local(indices):
+        rows = jnp.concatenate([indices, jnp.full((1,), -1, indices.dtype)])
+        samples = jax.vmap(lambda i: draw(sweep, i))(rows)
         flights = jax.vmap(lambda sample: task.fly(sweep.settings, sample, timing))(samples)
         nominal = {"time": flights.time[-1], **{k: flights.state[k][-1] for k in NOMINAL_FIELDS if k in flights.state}}
         nominal_xy = jnp.stack([nominal["x"], nominal["y"]], axis=-1)
         values = jax.vmap(metrics, in_axes=(0, None, None))(flights, nominal_xy, sweep.trajectory_every)
-        return {"index": indices, **samples.inputs, **values}, nominal
+        columns = jax.tree.map(lambda a: a[:-1], {"index": rows, **samples.inputs, **values})
+        return columns, jax.tree.map(lambda a: a[None], nominal)
 
-    return fly_chunk
+    if mesh is None:
+        return jax.jit(local)
+    # check_vma=False: the shard function is purely local (no collectives); its constants
+    # (wind-law exponents, params) are not marked as varying over the mesh, which the check wants
+    return jax.jit(jax.shard_map(local, mesh=mesh, in_specs=P("batch"), out_specs=(P("batch"), P("batch")), check_vma=False))
 
 
 def _padded(count: int, n_devices: int) -> int:
-    """Rows flown for a chunk of ``count`` samples: room for the nominal flight, a multiple of the devices."""
-    return -(-(count + 1) // n_devices) * n_devices
+    """Sample rows flown for a chunk of ``count`` samples: a multiple of the devices
+    (each device flies the nominal flight besides)."""
+    return -(-count // n_devices) * n_devices
 
 
 def run(sweep: Sweep, out: str | Path, *, resume: bool = False, progress: Progress | None = None) -> Path:
@@ -320,7 +331,7 @@ def run(sweep: Sweep, out: str | Path, *, resume: bool = False, progress: Progre
     devices = jax.devices()
     mesh = jax.make_mesh((len(devices),), ("batch",), axis_types=(AxisType.Auto,))
     batch = NamedSharding(mesh, P("batch"))
-    fly_chunk = chunk_function(sweep)
+    fly_chunk = chunk_function(sweep, mesh)
 
     # every chunk, the last too, is flown with the same number of rows: one compiled
     # program (compiling costs as much as flying a chunk on a CPU)
@@ -334,9 +345,9 @@ def run(sweep: Sweep, out: str | Path, *, resume: bool = False, progress: Progre
             continue
         first = chunk * sweep.chunk_size
         count = min(sweep.chunk_size, sweep.samples - first)
-        indices = np.arange(first, first + rows, dtype=np.int32)
-        indices[-1] = -1  # the nominal flight
+        indices = np.arange(first, first + rows, dtype=np.int32)  # past the last sample: padding, flown and dropped
         result, nominal = _to_host(fly_chunk(jax.make_array_from_callback((rows,), batch, lambda idx: indices[idx])))
+        nominal = {k: np.asarray(v)[0] for k, v in nominal.items()}  # every device's copy is the same
         arrays = {name: np.asarray(v)[:count] for name, v in result.items()}
         arrays["index"] = arrays["index"].astype(np.int64)
         if writer:
