@@ -108,10 +108,12 @@ def line_of(text: str, needle: str) -> int:
         ("phi_deg = [0.0, 10.0]", "phi_deg = [0.0]", "phi_deg", ["[maneuver] phi_deg", "1 values for 2 times"]),
         ('kind = "schedule"', 'kind = "loop"', "kind =", ["[maneuver] kind", "unknown task 'loop'", "schedule"]),
         ("samples = 10", "samples = 0", "samples =", ["[sweep] samples", "within [1,"]),
+        ("samples = 10", "samples = 10\nchunk_size = 100\nbatch = 30", "chunk_size =", ["[sweep] chunk_size", "multiple of batch (30)", "120"]),
         ('speed = { distribution = "uniform", low = 0.0, high = 10.0 }', 'speed = { distribution = "normal", mean = 5.0, std = 2.0 }',
          "speed = {", ["[wind] speed", "leaves the allowed range"]),
     ],
-    ids=["malformed", "unknown-field", "negative-wind-bound", "wrong-type", "list-length", "unknown-task", "zero-samples", "normal-range"],
+    ids=["malformed", "unknown-field", "negative-wind-bound", "wrong-type", "list-length", "unknown-task", "zero-samples",
+         "chunk-not-a-multiple-of-batch", "normal-range"],
 )  # fmt: skip
 def test_bad_definitions_name_the_line_and_field(tmp_path, old, new, needle, words):
     text = GOOD.replace(old, new)
@@ -210,13 +212,6 @@ def test_reference_run_loads_in_sample_order(reference):
     assert (reference / "endpoints.png").stat().st_size > 10_000 and (reference / "envelope.png").stat().st_size > 10_000
 
 
-ONE_VS_MANY_DEVICES = {"rtol": 1e-12, "atol": 1e-9}
-"""One device against several: XLA compiles multi-device programs through
-another pipeline, whose fused multiply-adds differ in the last bits (measured:
-a few ulp; see jaxflight/sweep/_run.py). Two to four devices, any chunk size:
-exactly equal."""
-
-
 def test_same_numbers_on_1_and_4_devices_and_for_two_chunk_sizes(reference, tmp_path, env):
     four = {**env, "XLA_FLAGS": f"{env.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=4".strip()}
     script = (
@@ -231,18 +226,16 @@ def test_same_numbers_on_1_and_4_devices_and_for_two_chunk_sizes(reference, tmp_
     assert "over 4 device(s)" in done.stderr
     want, c16, c12 = sw.load(reference), sw.load(tmp_path / "c16"), sw.load(tmp_path / "c12")
     assert set(c16) == set(c12) == set(want)
+    # bit for bit: every sample is flown by the same program at the same row (sweeps/demo: batch 4)
     for name in want:
         np.testing.assert_array_equal(c12[name], c16[name], err_msg=f"{name}: chunk sizes 12 and 16 on 4 devices")
-        if want[name].dtype.kind in "biu":
-            np.testing.assert_array_equal(c16[name], want[name][:48], err_msg=f"{name}: 1 and 4 devices")
-        else:
-            np.testing.assert_allclose(c16[name], want[name][:48], **ONE_VS_MANY_DEVICES, err_msg=f"{name}: 1 and 4 devices")
+        np.testing.assert_array_equal(c16[name], want[name][:48], err_msg=f"{name}: 1 and 4 devices")
     # the drawn inputs do not depend on the devices at all
     for name in [n for n in want if n.startswith(("initial_", "wind_", "params_", "turbulence_"))]:
         np.testing.assert_array_equal(c16[name], want[name][:48])
     for name in want.nominal:
         np.testing.assert_array_equal(c12.nominal[name], c16.nominal[name])
-        np.testing.assert_allclose(c16.nominal[name], want.nominal[name], **ONE_VS_MANY_DEVICES)
+        np.testing.assert_array_equal(c16.nominal[name], want.nominal[name])
 
 
 def test_sigkill_then_resume_gives_the_same_files(reference, tmp_path, env):
@@ -309,6 +302,7 @@ def test_cli_dry_run_prints_the_plan(capsys):
 AUTOPILOT = """[sweep]
 model = "point_mass"
 samples = 2
+chunk_size = 2
 seed = 3
 duration = 12.0
 dt = 0.01

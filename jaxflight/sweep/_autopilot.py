@@ -170,7 +170,16 @@ def _gains(dtype: str):
         return default_gains().astype(jnp.dtype(dtype))
 
 
-def _flight(result, load_factor, envelope, trim_status) -> Flight:
+def _closed_loop(fly, params, gains, initial, autopilot, trim_values: dict, trim_status, at, settings, sample, timing) -> Flight:
+    """Fly ``fly`` (``autopilot.fly_point_mass`` or ``fly_rigid_body``) from ``initial`` with the
+    settings' schedule and the trim offsets ``trim_values``; ``at(state, commands, t)`` gives
+    (load factor, envelope status) at the saved times."""
+    steps, shift = _schedules(settings, timing, trim_values)
+    result = fly(
+        params, gains, initial, steps, autopilot=autopilot, wind=sample.wind, dt=timing.dt, save_every=timing.save_every,
+        checkpoint=None, check_envelope=False, offset=shift,
+    )  # fmt: skip
+    load_factor, envelope = jax.vmap(at)(result.trajectory.state.aircraft, result.commands, result.time)
     traj, path = result.trajectory, result.path
     return Flight(
         time=traj.time, state={name: getattr(path, name) for name in STATE_UNITS}, load_factor=load_factor,
@@ -186,29 +195,26 @@ def _autopilot_start(gains, ap, settings: tuple, trim_phi):
     return ap
 
 
+def _initial(sample: Sample):
+    x = sample.inputs
+    airspeed, altitude, gamma = x["initial_airspeed"], x["initial_altitude"], x["initial_gamma"]
+    return airspeed, altitude, gamma, _point_mass.initial_heading(sample, airspeed, altitude, gamma)
+
+
 def fly_point_mass_task(settings: tuple, sample: Sample, timing: Timing) -> Flight:
     """Trim the point-mass model, then fly it under the speed law and outer loops (one aircraft)."""
-    x = sample.inputs
-    dtype = as_dtype(timing)
     params, gains = _point_mass.sample_params(sample, timing.dtype), _gains(timing.dtype)
-    airspeed, altitude, gamma = x["initial_airspeed"], x["initial_altitude"], x["initial_gamma"]
-    trim = pm.trim(params, airspeed, altitude, gamma, heading=_point_mass.initial_heading(sample, airspeed, altitude, gamma), wind=sample.mean_wind)
-    values = dict(alpha=trim.command.alpha, beta=trim.command.beta, phi=trim.command.phi, speed=trim.state.V,
-                  thrust=trim.command.thrust, altitude=altitude)  # fmt: skip
-    steps, shift = _schedules(settings, timing, values)
-    ap = _autopilot_start(gains, zero_autopilot_state(dtype), settings, trim.command.phi)
-    result = fly_point_mass(
-        params, gains, trim.state, steps, autopilot=ap, wind=sample.wind, dt=timing.dt, save_every=timing.save_every,
-        checkpoint=None, check_envelope=False, offset=shift,
-    )  # fmt: skip
-    state = result.trajectory.state.aircraft
+    airspeed, altitude, gamma, heading = _initial(sample)
+    trim = pm.trim(params, airspeed, altitude, gamma, heading=heading, wind=sample.mean_wind)
+    c = trim.command
+    values = dict(alpha=c.alpha, beta=c.beta, phi=c.phi, speed=trim.state.V, thrust=c.thrust, altitude=altitude)
+    ap = _autopilot_start(gains, zero_autopilot_state(as_dtype(timing)), settings, c.phi)
 
     def at(s, c, t):
         command = pm.Command(c.alpha, c.beta, c.phi, c.thrust)
         return pm.outputs(params, s, command, sample.wind, t).load_factor, pm.envelope_status(params, s, sample.wind, t)
 
-    load_factor, envelope = jax.vmap(at)(state, result.commands, result.time)
-    return _flight(result, load_factor, envelope, trim.status)
+    return _closed_loop(fly_point_mass, params, gains, trim.state, ap, values, trim.status, at, settings, sample, timing)
 
 
 def _rigid_body_initial(params, sample: Sample, airspeed, altitude, gamma, heading):
@@ -226,27 +232,19 @@ def fly_rigid_body_task(settings: tuple, sample: Sample, timing: Timing) -> Flig
     """Trim the F-16, then fly it under its inner loops, speed law and outer loops (one aircraft)."""
     x = sample.inputs
     params, gains = _rigid_body_params(timing.dtype), _gains(timing.dtype)
-    changes = {name: x[f"params_{name}"] for name in RIGID_BODY_PARAMS if f"params_{name}" in x}
-    params = params.replace(**changes)
-    airspeed, altitude, gamma = x["initial_airspeed"], x["initial_altitude"], x["initial_gamma"]
-    trim, initial = _rigid_body_initial(params, sample, airspeed, altitude, gamma, _point_mass.initial_heading(sample, airspeed, altitude, gamma))
+    params = params.replace(**{name: x[f"params_{name}"] for name in RIGID_BODY_PARAMS if f"params_{name}" in x})
+    airspeed, altitude, gamma, heading = _initial(sample)
+    trim, initial = _rigid_body_initial(params, sample, airspeed, altitude, gamma, heading)
     speed, _, _, alpha, beta, phi = _rigid_body_angles(initial)
     thrust = f16.outputs(params, trim.state, trim.controls).thrust
     values = dict(alpha=alpha, beta=beta, phi=phi, speed=speed, thrust=thrust, altitude=altitude)
-    steps, shift = _schedules(settings, timing, values)
     ap = _autopilot_start(gains, rigid_body_autopilot_state(gains, trim.controls), settings, phi)
-    result = fly_rigid_body(
-        params, gains, initial, steps, autopilot=ap, wind=sample.wind, dt=timing.dt, save_every=timing.save_every,
-        checkpoint=None, check_envelope=False, offset=shift,
-    )  # fmt: skip
-    state = result.trajectory.state.aircraft
 
     def at(s, c, t):
         controls = f16.Controls(c.throttle, c.elevator, c.aileron, c.rudder)
         return f16.outputs(params, s, controls, sample.wind, t).load_factor, f16.envelope_status(params, s, sample.wind, t)
 
-    load_factor, envelope = jax.vmap(at)(state, result.commands, result.time)
-    return _flight(result, load_factor, envelope, trim.status)
+    return _closed_loop(fly_rigid_body, params, gains, initial, ap, values, trim.status, at, settings, sample, timing)
 
 
 register_task(

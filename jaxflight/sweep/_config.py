@@ -2,7 +2,7 @@
 
 A sweep file has these tables (``sweeps/*.toml`` are examples)::
 
-    [sweep]        name, model, samples, seed, duration (s), dt (s), chunk_size, dtype
+    [sweep]        name, model, samples, seed, duration (s), dt (s), chunk_size, batch, dtype
     [initial]      the flight condition the task trims at: airspeed (m/s), altitude (m), ...
     [wind]         speed (m/s), direction_from_deg, down (m/s), shear_exponent, reference_altitude (m)
     [wind.turbulence]  Dryden turbulence: form, wind_speed_6m or sigma (m/s), dt (s)
@@ -39,6 +39,11 @@ DTYPES = ("float64", "float32")
 NORMAL_REACH = 6.0
 """A normal distribution's mean +- this many standard deviations must lie in its
 field's allowed range (a draw beyond has probability 2e-9)."""
+
+
+DEFAULT_BATCH = 512
+"""Samples per compiled call on one device unless ``[sweep] batch`` says otherwise
+(or ``chunk_size`` is smaller)."""
 
 
 class SweepConfigError(ValueError):
@@ -180,7 +185,12 @@ class Sweep:
         seed: the PRNG seed; sample i draws from ``fold_in(key(seed), i)``.
         duration: flight time of each sample (s).
         dt: RK4 step (s).
-        chunk_size: samples per chunk (one result file each).
+        chunk_size: samples per chunk (one result file each); a multiple of ``batch``.
+        batch: samples per compiled call on one device (sample i is flown in
+            call i // batch, at row i % batch): the unit the devices share
+            out, so results do not depend on the chunk size or the device
+            count, bit for bit (XLA's vectorised loops give a row's arithmetic
+            in the last bits by the batch's size).
         dtype: ``"float64"`` or ``"float32"``.
         inputs: ``(column name, Distribution)`` pairs drawn per sample, SI
             (``initial_*``, ``wind_*``, ``params_*``).
@@ -199,6 +209,7 @@ class Sweep:
     duration: float
     dt: float
     chunk_size: int
+    batch: int
     dtype: str
     inputs: tuple[tuple[str, Distribution], ...]
     turbulence: Turbulence | None
@@ -209,10 +220,13 @@ class Sweep:
     def replace(self, **changes: Any) -> Sweep:
         """A copy with fields replaced (e.g. ``samples``, ``chunk_size``, ``dtype``), checked again."""
         out = dataclasses.replace(self, **changes)
-        for name in ("samples", "chunk_size"):
+        for name in ("samples", "chunk_size", "batch"):
             value = getattr(out, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise SweepConfigError(f"{name} must be a positive whole number, got {value!r}")
+        if out.chunk_size % out.batch:
+            raise SweepConfigError(f"chunk_size ({out.chunk_size}) must be a multiple of batch ({out.batch}), e.g. "
+                                   f"{-(-out.chunk_size // out.batch) * out.batch}")  # fmt: skip
         if out.dtype not in DTYPES:
             raise SweepConfigError(f"dtype must be one of {DTYPES}, got {out.dtype!r}")
         return out
@@ -244,7 +258,7 @@ class Sweep:
         """What determines each sample's result (not the sample count, chunking or file name)."""
         return {
             "model": self.model, "maneuver": self.maneuver, "settings": _plain(self.settings), "seed": self.seed,
-            "duration": self.duration, "dt": self.dt, "dtype": self.dtype,
+            "duration": self.duration, "dt": self.dt, "dtype": self.dtype, "batch": self.batch,
             "inputs": [[n, dataclasses.asdict(d)] for n, d in self.inputs],
             "turbulence": None if self.turbulence is None else _plain(dataclasses.asdict(self.turbulence)),
             "sample_interval": self.sample_interval, "trajectory_interval": self.trajectory_interval,
@@ -276,6 +290,7 @@ SWEEP_FIELDS = {
     "duration": "s",
     "dt": "s",
     "chunk_size": "samples per result file",
+    "batch": "samples per compiled call on one device (default 512, or chunk_size if smaller)",
     "dtype": '"float64" or "float32"',
 }
 
@@ -438,6 +453,9 @@ def parse_sweep(text: str, source: str = "<sweep>") -> Sweep:
     duration = parse_number(loc, ("sweep", "duration"), head["duration"], 1e-3, 1e5, "s")
     dt = parse_number(loc, ("sweep", "dt"), head.get("dt", 0.01), 1e-5, 1.0, "s")
     chunk_size = parse_number(loc, ("sweep", "chunk_size"), head.get("chunk_size", 4096), 1, 2**24, "", integer=True)
+    batch = parse_number(loc, ("sweep", "batch"), head.get("batch", min(DEFAULT_BATCH, chunk_size)), 1, 2**20, "", integer=True)
+    if chunk_size % batch:
+        raise loc.error(("sweep", "chunk_size"), f"must be a multiple of batch ({batch}), e.g. {-(-chunk_size // batch) * batch}")
     dtype = head.get("dtype", "float64")
     if dtype not in DTYPES:
         raise loc.error(("sweep", "dtype"), f"must be one of {', '.join(DTYPES)}, got {dtype!r}")
@@ -481,7 +499,7 @@ def parse_sweep(text: str, source: str = "<sweep>") -> Sweep:
     _multiple(loc, ("sweep", "duration"), duration, trajectory_interval, "[output] trajectory_interval")
     return Sweep(
         name=name, model=model, maneuver=kind, settings=settings, samples=samples, seed=seed, duration=duration, dt=dt,
-        chunk_size=chunk_size, dtype=dtype, inputs=tuple(inputs), turbulence=turbulence, sample_interval=sample_interval,
+        chunk_size=chunk_size, batch=batch, dtype=dtype, inputs=tuple(inputs), turbulence=turbulence, sample_interval=sample_interval,
         trajectory_interval=trajectory_interval, source=source,
     )  # fmt: skip
 

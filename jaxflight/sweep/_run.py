@@ -6,19 +6,21 @@ not depend on the chunk it falls in, the chunk size, the device count or on
 the other inputs of the file. A chunk of sample indices is padded to a
 multiple of the device count (the padding samples are flown and dropped;
 the last chunk is padded to the others' size, so that one program serves all),
-sharded over all of ``jax.devices()`` along a 1-D mesh, and flown with one
-``jit(shard_map(vmap(...)))``; each device flies the calm-air nominal flight
-(the deviations refer to it) as one more row of its shard, so no data moves
-between devices. Every sample's arithmetic is the same whatever its
-neighbours, so results are identical for any chunk size and for any number
-of devices from two up. One device against several differs in the last bits
-(measured: at most a few ulp, about 1e-13 m in position after 30 s): XLA
-compiles a program for several devices through another pipeline than one
-for a single device (the same happens with ``shard_map`` and ``pmap``; its
-fused multiply-adds fall differently), and only per-device executables,
-compiled once per device, would avoid it.
+cut into calls of ``[sweep] batch`` samples (sample i in call i // batch, at
+row i % batch), and the calls are dealt out over ``jax.devices()``: each
+is flown on its device by the same single-device program
+(``jit(vmap(...))``, compiled once per device, the devices' compilations
+side by side in threads), with the calm-air nominal flight (the deviations
+refer to it) as one more row, so no data moves between devices. A sample is
+thus always computed by the same program at the same row, and results are
+bit-identical for any chunk size and any number of devices. (XLA's
+vectorised loops give a row's arithmetic in the last bits by the batch's
+size, and a program sharded over several devices is built through another
+pipeline than one for one device: sharding a chunk evenly over the devices
+differed by a few ulp between 1 and 4 devices.)
 Several hosts: start each with ``jax.distributed.initialize()`` on a
-shared folder; all of them fly every chunk's shards and process 0 writes.
+shared folder; each flies its own devices' shards of every chunk, the
+results are gathered, and process 0 writes.
 """
 
 from __future__ import annotations
@@ -33,8 +35,6 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import AxisType, NamedSharding
-from jax.sharding import PartitionSpec as P
 
 import jaxflight
 from jaxflight.status import Status
@@ -216,7 +216,7 @@ class Plan:
             f"sweep {s.name!r} ({s.source or 'no file'}; identity {s.digest})",
             f"  model {s.model}, task {s.maneuver!r}: {task.description}",
             f"  {s.samples:,} samples, seed {s.seed}; {s.duration:g} s at dt {s.dt:g} s ({s.n_steps:,} RK4 steps each), {s.dtype}",
-            f"  {s.n_chunks:,} chunks of {s.chunk_size:,} ({self.chunk_batch:,} flown per chunk, and the nominal flight on each device) over {len(self.devices)} device(s): "
+            f"  {s.n_chunks:,} chunks of {s.chunk_size:,} in calls of {self.chunk_batch:,} on one device, each with the nominal flight) over {len(self.devices)} device(s): "
             + ", ".join(self.devices),
             f"  metrics from states every {s.sample_interval:g} s; trajectories stored every {s.trajectory_interval:g} s",
             "  inputs:",
@@ -245,44 +245,33 @@ def _check_dtype(sweep: Sweep) -> None:
 def plan(sweep: Sweep, out: str | Path | None = None) -> Plan:
     """The plan of :func:`run` for ``sweep`` (and what ``out`` holds already), without flying anything."""
     get_task(sweep.model, sweep.maneuver)
-    n = jax.device_count()
     done: tuple[int, ...] = ()
     if out is not None:
         old = _store.read_manifest(Path(out))
         if old is not None and old.get("digest") == sweep.digest:
             done = tuple(_store.completed_chunks(Path(out), old["n_chunks"]))
     devices = tuple(f"{d.platform}:{d.id}" for d in jax.devices())
-    return Plan(sweep=sweep, devices=devices, chunk_batch=_padded(sweep.chunk_size, n), done=done, out=None if out is None else str(out))
-
-
-def _to_host(tree):
-    if jax.process_count() == 1:
-        return jax.device_get(tree)
-    from jax.experimental import multihost_utils
-
-    return multihost_utils.process_allgather(tree, tiled=True)
+    return Plan(sweep=sweep, devices=devices, chunk_batch=sweep.batch, done=done, out=None if out is None else str(out))
 
 
 NOMINAL_FIELDS = ("x", "y", "h", "psi")
 """State fields of the nominal flight kept in ``nominal.npz`` (with its time)."""
 
 
-def chunk_function(sweep: Sweep, mesh=None) -> Callable:
-    """The jitted flight of a chunk: ``indices -> (columns, nominal)``.
+def chunk_function(sweep: Sweep) -> Callable:
+    """The jitted flight of one device's shard: ``indices -> (columns, nominal)``.
 
-    Each device flies its shard of ``indices`` and, as one more row of the
-    same batch, the nominal flight (index -1), from which its samples'
-    deviations are measured: no data moves between devices (a program that
-    broadcast one device's nominal row to the others deadlocked XLA's CPU
-    collectives at 20,000 rows per chunk). ``nominal`` holds each device's
-    copy (identical) of the time and the :data:`NOMINAL_FIELDS` at the saved
-    times, with a leading device axis. ``mesh``: a 1-D mesh with axis
-    ``"batch"`` (default: one device, no sharding).
+    The shard flies the nominal flight (index -1) as one more row of the same
+    batch, and its samples' deviations are measured from it; ``nominal``
+    holds its time and :data:`NOMINAL_FIELDS` at the saved times (with a
+    leading axis of 1). A single-device program: :func:`run` calls it on
+    every device with that device's shard.
     """
     task = get_task(sweep.model, sweep.maneuver)
     timing = _timing(sweep)
 
-    def local(indices):
+    @jax.jit
+    def fly_shard(indices):
         rows = jnp.concatenate([indices, jnp.full((1,), -1, indices.dtype)])
         samples = jax.vmap(lambda i: draw(sweep, i))(rows)
         flights = jax.vmap(lambda sample: task.fly(sweep.settings, sample, timing))(samples)
@@ -292,17 +281,40 @@ def chunk_function(sweep: Sweep, mesh=None) -> Callable:
         columns = jax.tree.map(lambda a: a[:-1], {"index": rows, **samples.inputs, **values})
         return columns, jax.tree.map(lambda a: a[None], nominal)
 
-    if mesh is None:
-        return jax.jit(local)
-    # check_vma=False: the shard function is purely local (no collectives); its constants
-    # (wind-law exponents, params) are not marked as varying over the mesh, which the check wants
-    return jax.jit(jax.shard_map(local, mesh=mesh, in_specs=P("batch"), out_specs=(P("batch"), P("batch")), check_vma=False))
+    return fly_shard
 
 
-def _padded(count: int, n_devices: int) -> int:
-    """Sample rows flown for a chunk of ``count`` samples: a multiple of the devices
-    (each device flies the nominal flight besides)."""
-    return -(-count // n_devices) * n_devices
+def fly_on_devices(fly_shard: Callable, batches: list[np.ndarray], devices) -> tuple[dict, dict]:
+    """Fly each index array of ``batches`` (all of one size) on a device: batch m on
+    ``devices[m % n]`` (``jax.devices()``, in order), every one by the same single-device
+    program, the devices at once (one thread each: on the first chunk they compile side
+    by side, XLA releasing the GIL). This process flies its own devices' batches and
+    gathers the other processes' (``jax.distributed``). Returns NumPy (columns in the
+    order of ``batches``, nominal)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    n = len(devices)
+    per_device = -(-len(batches) // n)
+    filler = np.full_like(batches[0], -1)  # rounds the batches up to a multiple of the devices; dropped
+    batches = batches + [filler] * (per_device * n - len(batches))
+    mine = [(g, d) for g, d in enumerate(devices) if d.process_index == jax.process_index()]
+
+    def one(item):
+        g, device = item
+        return [jax.device_get(fly_shard(jax.device_put(batches[j * n + g], device))) for j in range(per_device)]
+
+    with ThreadPoolExecutor(max_workers=len(mine)) as pool:
+        flown = list(pool.map(one, mine))  # [local device][j] -> (columns, nominal)
+    nominal = {name: np.asarray(v)[0] for name, v in flown[0][0][1].items()}
+    # (local devices, per_device, batch) blocks, then all processes' devices in order
+    columns = {name: np.stack([np.stack([np.asarray(b[0][name]) for b in dev]) for dev in flown]) for name in flown[0][0][0]}
+    if jax.process_count() > 1:
+        from jax.experimental import multihost_utils
+
+        columns = multihost_utils.process_allgather(columns, tiled=True)
+    # batch m = j * n + g sits at [g, j]: reorder to m and drop the fillers
+    columns = {k: np.swapaxes(v, 0, 1).reshape(per_device * n * v.shape[2], *v.shape[3:]) for k, v in columns.items()}
+    return columns, nominal
 
 
 def run(sweep: Sweep, out: str | Path, *, resume: bool = False, progress: Progress | None = None) -> Path:
@@ -329,13 +341,10 @@ def run(sweep: Sweep, out: str | Path, *, resume: bool = False, progress: Progre
     spec = manifest(sweep)
     done = set(_store.open_folder(out, spec, resume=resume, writer=writer))
     devices = jax.devices()
-    mesh = jax.make_mesh((len(devices),), ("batch",), axis_types=(AxisType.Auto,))
-    batch = NamedSharding(mesh, P("batch"))
-    fly_chunk = chunk_function(sweep, mesh)
+    fly_shard = chunk_function(sweep)
 
-    # every chunk, the last too, is flown with the same number of rows: one compiled
-    # program (compiling costs as much as flying a chunk on a CPU)
-    rows = _padded(sweep.chunk_size, len(devices))
+    # every call flies sweep.batch samples (the last batch padded): one compiled program
+    # per device, and sample i always at row i % batch of its call
     start, flown = time.perf_counter(), 0
     n_done = sum(min(sweep.chunk_size, sweep.samples - c * sweep.chunk_size) for c in done)
     if progress is not None:
@@ -345,9 +354,9 @@ def run(sweep: Sweep, out: str | Path, *, resume: bool = False, progress: Progre
             continue
         first = chunk * sweep.chunk_size
         count = min(sweep.chunk_size, sweep.samples - first)
-        indices = np.arange(first, first + rows, dtype=np.int32)  # past the last sample: padding, flown and dropped
-        result, nominal = _to_host(fly_chunk(jax.make_array_from_callback((rows,), batch, lambda idx: indices[idx])))
-        nominal = {k: np.asarray(v)[0] for k, v in nominal.items()}  # every device's copy is the same
+        n_batches = -(-count // sweep.batch)
+        indices = np.arange(first, first + n_batches * sweep.batch, dtype=np.int32)  # past the last sample: flown, dropped
+        result, nominal = fly_on_devices(fly_shard, list(indices.reshape(n_batches, sweep.batch)), devices)
         arrays = {name: np.asarray(v)[:count] for name, v in result.items()}
         arrays["index"] = arrays["index"].astype(np.int64)
         if writer:
