@@ -17,7 +17,7 @@ What is measured (one process):
 
 Run:
     python benchmarks/sweep.py                            # 100,000 flights (~3-5 minutes on 2 cores)
-    python benchmarks/sweep.py --quick                    # 4,000 flights
+    python benchmarks/sweep.py --quick                    # 8,192 flights
     python benchmarks/sweep.py --json benchmarks/results/sweep.json
 """
 
@@ -94,7 +94,7 @@ def bench_sequential(n_steps: int, flights: int) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="4,096 flights in chunks of 2,048")
+    parser.add_argument("--quick", action="store_true", help="8,192 flights in chunks of 4,096")
     parser.add_argument("--sweep", type=Path, default=ROOT / "sweeps" / "crosswind_approach.toml", help="the sweep file")
     parser.add_argument("--samples", type=int, default=None, help="number of flights (default 100,000)")
     parser.add_argument("--chunk-size", type=int, default=None,
@@ -103,8 +103,8 @@ def main() -> None:
     parser.add_argument("--host-devices", type=int, default=None, help="host CPU devices (default: one per core)")
     parser.add_argument("--json", type=Path, default=None, help="write the records to this file")
     args = parser.parse_args()
-    samples = args.samples or (4_096 if args.quick else 100_000)
-    chunk = args.chunk_size or (2_048 if args.quick else sw.load_sweep(args.sweep).chunk_size)
+    samples = args.samples or (8_192 if args.quick else 100_000)
+    chunk = args.chunk_size or (4_096 if args.quick else sw.load_sweep(args.sweep).chunk_size)
     out = Path(tempfile.mkdtemp(prefix="jaxflight-sweep-bench-")) / "results"
     try:
         print(f"sweep of {samples:,} flights in chunks of {chunk:,} over {HOST_DEVICES} host device(s)", file=sys.stderr)

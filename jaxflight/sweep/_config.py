@@ -41,7 +41,7 @@ NORMAL_REACH = 6.0
 field's allowed range (a draw beyond has probability 2e-9)."""
 
 
-DEFAULT_BATCH = 512
+DEFAULT_BATCH = 2048
 """Samples per compiled call on one device unless ``[sweep] batch`` says otherwise
 (or ``chunk_size`` is smaller)."""
 
@@ -290,7 +290,7 @@ SWEEP_FIELDS = {
     "duration": "s",
     "dt": "s",
     "chunk_size": "samples per result file",
-    "batch": "samples per compiled call on one device (default 512, or chunk_size if smaller)",
+    "batch": "samples per compiled call on one device (default 2048, or chunk_size if smaller)",
     "dtype": '"float64" or "float32"',
 }
 
