@@ -184,3 +184,12 @@ def _solve(params, airspeed, altitude, gamma, turn_rate, wind, tol, max_iter) ->
         ~finite, Status.NONFINITE, jnp.where(~converged, Status.NOT_CONVERGED, jnp.where(within, Status.OK, Status.CONTROL_LIMIT))
     ).astype(jnp.int32)
     return TrimResult(state=state, controls=controls, residual=residual, status=status, iterations=iterations)
+
+
+def turned_into_wind(state: State, heading, wind_ned) -> State:
+    """A calm-air trim ``state`` turned to ``heading`` (rad), its inertial
+    velocity the air velocity plus ``wind_ned`` (north, east, down, m/s):
+    the same air-relative flight in that (constant) wind."""
+    x = state.replace(psi=jnp.asarray(heading, state.u.dtype))
+    wx, wy, wz = _Rotation(x.phi, x.theta, x.psi).to_body(*(jnp.asarray(w, x.u.dtype) for w in wind_ned))
+    return x.replace(u=x.u + wx, v=x.v + wy, w=x.w + wz)

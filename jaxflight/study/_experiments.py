@@ -28,6 +28,7 @@ import numpy as np
 
 from jaxflight import engine, f16
 from jaxflight import point_mass as pm
+from jaxflight.f16._trim import turned_into_wind
 from jaxflight.wind import Wind
 from jaxflight.autopilot import (
     Gains,
@@ -325,15 +326,6 @@ def crab_sideslip(airspeed: float, crosswind_east: float) -> tuple[float, float,
     return -heading, heading, ground
 
 
-def _rigid_body_state_in_wind(s: Setup, heading: float, wind_ned) -> f16.State:
-    """The calm-air trim turned to ``heading`` (rad), its inertial velocity
-    the air velocity plus the (constant) wind: the same air-relative flight."""
-    x = s.rb_trim.state.replace(psi=jnp.asarray(heading, s.dtype))
-    rot = f16._model._Rotation(x.phi, x.theta, x.psi)
-    wx, wy, wz = rot.to_body(*(jnp.asarray(w, s.dtype) for w in wind_ned))
-    return x.replace(u=x.u + wx, v=x.v + wy, w=x.w + wz)
-
-
 def _maneuver_inputs(s: Setup, name: str):
     """(pm schedule channels, pm initial, pm autopilot, rb initial, rb autopilot, wind vector, rb track hold)."""
     n = round(MANEUVER_DURATION / s.dt)
@@ -367,7 +359,7 @@ def _maneuver_inputs(s: Setup, name: str):
                   heading=0.0, track=0.0, track_steer=1.0)  # fmt: skip
         pm_x = pm.trim(point_mass_params(s.tables), AIRSPEED, ALTITUDE, heading=heading, wind=Wind.constant(*wind)).state
         pm_x = jax.tree.map(lambda a: jnp.asarray(a, s.dtype), pm_x)
-        rb_x = _rigid_body_state_in_wind(s, heading, wind)
+        rb_x = turned_into_wind(s.rb_trim.state, heading, wind)
         # the altitude loop's integrator starts at each model's trim alpha
         pm_ap = pm_ap.replace(altitude_int=jnp.asarray(float(s.pm_trim.command.alpha) / float(gains.k_h_i), s.dtype),
                               heading_int=jnp.asarray(float(s.pm_trim.command.phi) / float(gains.k_psi_i), s.dtype))  # fmt: skip

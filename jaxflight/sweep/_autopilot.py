@@ -54,7 +54,7 @@ from jaxflight.autopilot import (
     zero_autopilot_state,
 )
 from jaxflight.autopilot._closed_loop import _rigid_body_angles
-from jaxflight.f16._model import _Rotation
+from jaxflight.f16._trim import turned_into_wind
 from jaxflight.sweep import _point_mass
 from jaxflight.sweep._config import Field, Locator, check_keys
 from jaxflight.sweep._tasks import Flight, Sample, Timing, as_dtype, register_task
@@ -221,11 +221,9 @@ def _rigid_body_initial(params, sample: Sample, airspeed, altitude, gamma, headi
     """The calm-air straight-flight trim turned to ``heading`` (rad), its inertial
     velocity the air velocity plus the mean wind at the start."""
     trim = f16.trim(params, airspeed, altitude, gamma)
-    state = trim.state.replace(psi=jnp.asarray(heading, trim.state.u.dtype))
     position = jnp.stack([jnp.zeros_like(altitude), jnp.zeros_like(altitude), -altitude])
-    wn, we, wd = (c for c in jnp.asarray(sample.mean_wind(jnp.zeros_like(altitude), position), state.u.dtype))
-    wx, wy, wz = _Rotation(state.phi, state.theta, state.psi).to_body(wn, we, wd)
-    return trim, state.replace(u=state.u + wx, v=state.v + wy, w=state.w + wz)
+    wind = jnp.asarray(sample.mean_wind(jnp.zeros_like(altitude), position), trim.state.u.dtype)
+    return trim, turned_into_wind(trim.state, heading, tuple(wind))
 
 
 def fly_rigid_body_task(settings: tuple, sample: Sample, timing: Timing) -> Flight:
