@@ -46,12 +46,36 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "jaxflight"))
 import pytest  # noqa: E402
 
 
+# The groups that take longest (seconds on the 2-core machine, measured with
+# --durations), handed out first so that no worker is left with a long one at
+# the end; the others follow in file order.
+LONGEST_FIRST = (
+    "calibration.ipynb",  # ~250 s
+    "test_simulate",  # ~300 s, many small F-16 tests
+    "test_sweep",  # ~320 s, subprocess runs
+    "test_point_mass",  # ~200 s
+    "test_calibrate",  # ~160 s
+    "test_study",
+    "test_autopilot",
+)
+
+
+def _group(item) -> str:
+    module = item.module.__name__
+    return item.nodeid if module.endswith("test_notebooks") else module
+
+
+def _rank(group: str) -> int:
+    return next((i for i, name in enumerate(LONGEST_FIRST) if name in group), len(LONGEST_FIRST))
+
+
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
     """Groups for ``pytest -n auto --dist loadgroup`` (the README's command): a
     module's tests run on one worker, so its module fixtures are built once,
     except the notebooks, each a group of its own (the calibration notebook
-    is the longest single test and would otherwise hold the other two)."""
+    is the longest single test and would otherwise hold the other two). The
+    longest groups come first (a stable sort: a module's tests keep their order)."""
     for item in items:
-        module = item.module.__name__
-        item.add_marker(pytest.mark.xdist_group(name=item.nodeid if module.endswith("test_notebooks") else module))
+        item.add_marker(pytest.mark.xdist_group(name=_group(item)))
+    items.sort(key=lambda item: _rank(_group(item)))

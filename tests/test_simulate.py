@@ -145,28 +145,34 @@ def _loss(params, trimmed, n_steps, checkpoint):
 
 
 # The gradient tests share one rollout configuration (100 steps, default
-# checkpointing): JAX reuses the compiled derivative across them, which keeps
-# the suite's compile time down.
+# checkpointing) and one jitted gradient: compiled once for the module (the
+# suite is bound by compile time; an un-jitted jax.grad compiles its forward
+# and backward halves apart, and slower).
 GRADIENT_STEPS = 100
 
 
-def test_rollout_gradient_matches_finite_differences(params, trimmed):
-    loss = _loss(params, trimmed, GRADIENT_STEPS, "auto")
+@pytest.fixture(scope="module")
+def rollout_grad(params, trimmed):
+    return jax.jit(jax.grad(_loss(params, trimmed, GRADIENT_STEPS, "auto")))
+
+
+def test_rollout_gradient_matches_finite_differences(params, trimmed, rollout_grad):
+    loss = jax.jit(_loss(params, trimmed, GRADIENT_STEPS, "auto"))
     # small enough that alpha stays inside one table cell (1.0-1.4 deg): the
     # loss is then smooth and central differences converge to the gradient
     delta = jnp.asarray([0.0005, 0.01])
-    grad = np.asarray(jax.grad(loss)(delta))
+    grad = np.asarray(rollout_grad(delta))
     eps = 1e-5  # the throttle component is small: below this, round-off dominates the differences
     fd = [(loss(delta.at[i].add(eps)) - loss(delta.at[i].add(-eps))) / (2 * eps) for i in range(2)]
     # relative to the gradient's size: over 1 s the throttle component is
     # 2,000 times smaller than the elevator's and its differences carry more round-off
     np.testing.assert_allclose(grad, np.asarray(fd), rtol=1e-6, atol=1e-7 * np.max(np.abs(grad)))
-    np.testing.assert_allclose(grad, np.asarray(jax.grad(_loss(params, trimmed, GRADIENT_STEPS, None))(delta)), rtol=1e-10)
+    unchecked = jax.jit(jax.grad(_loss(params, trimmed, GRADIENT_STEPS, None)))  # no checkpointing: the same numbers
+    np.testing.assert_allclose(grad, np.asarray(unchecked(delta)), rtol=1e-10)
 
 
-def test_float32_gradient_is_finite_and_close(params, trimmed):
-    """The same loss in float32 (params and trim cast; the float64 gradient's
-    compiled program is the one above)."""
+def test_float32_gradient_is_finite_and_close(params, trimmed, rollout_grad):
+    """The same loss in float32 (params and trim cast) against the float64 gradient."""
     cast = lambda tree: jax.tree.map(lambda a: jnp.asarray(a, jnp.float32) if jnp.issubdtype(jnp.result_type(a), jnp.floating) else a, tree)  # noqa: E731
     params32 = f16.default_params(jnp.float32)
     trim32 = f16.trim(params32, 200.0, 3000.0)
@@ -174,18 +180,17 @@ def test_float32_gradient_is_finite_and_close(params, trimmed):
     # an offset large enough that the altitude error is far above float32's
     # resolution of 3000 m (2.4e-4 m)
     delta = np.asarray([5e-3, 0.05])
-    g32 = jax.grad(_loss(params32, cast(trim32), GRADIENT_STEPS, "auto"))(jnp.asarray(delta, jnp.float32))
-    g64 = jax.grad(_loss(params, trimmed, GRADIENT_STEPS, "auto"))(jnp.asarray(delta, jnp.float64))
+    g32 = jax.jit(jax.grad(_loss(params32, cast(trim32), GRADIENT_STEPS, "auto")))(jnp.asarray(delta, jnp.float32))
+    g64 = rollout_grad(jnp.asarray(delta, jnp.float64))
     assert g32.dtype == jnp.float32 and bool(jnp.all(jnp.isfinite(g32)))
     np.testing.assert_allclose(np.asarray(g32, float), np.asarray(g64), rtol=1e-2)
 
 
-def test_vmap_of_grad_equals_grad_per_element(params, trimmed):
-    loss = _loss(params, trimmed, GRADIENT_STEPS, "auto")
+def test_vmap_of_grad_equals_grad_per_element(params, trimmed, rollout_grad):
     deltas = jnp.asarray([[0.001, 0.0], [-0.002, 0.02], [0.0, -0.01]])
-    batched = np.asarray(jax.vmap(jax.grad(loss))(deltas))
+    batched = np.asarray(jax.jit(jax.vmap(rollout_grad))(deltas))
     for i in range(3):
-        np.testing.assert_allclose(batched[i], np.asarray(jax.grad(loss)(deltas[i])), rtol=1e-10)
+        np.testing.assert_allclose(batched[i], np.asarray(rollout_grad(deltas[i])), rtol=1e-10)
 
 
 def test_bad_rollout_input(params, trimmed):

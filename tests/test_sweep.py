@@ -238,6 +238,45 @@ def test_same_numbers_on_1_and_4_devices_and_for_two_chunk_sizes(reference, tmp_
         np.testing.assert_array_equal(c16.nominal[name], want.nominal[name])
 
 
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        return s.getsockname()[1]
+
+
+def test_two_processes_give_the_numbers_of_one(reference, tmp_path, env):
+    """Several hosts, as jax.distributed runs them, here two processes on this
+    machine (one CPU device each): each flies its device's calls, process 0
+    writes; the files hold the numbers of the one-process reference."""
+    out = tmp_path / "two"
+    port = _free_port()
+    processes = [
+        subprocess.Popen(
+            sweep_command(str(DEMO), "--out", str(out), "--samples", "48", "--chunk-size", "12", "--coordinator", f"localhost:{port}",
+                          "--num-processes", "2", "--process-id", str(i)),
+            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        for i in range(2)
+    ]
+    outputs = [p.communicate(timeout=600) for p in processes]
+    assert [p.returncode for p in processes] == [0, 0], [o[1][-2000:] for o in outputs]
+    assert "over 2 device(s)" in outputs[0][1] and "process 1 of 2 done" in outputs[1][0]
+    got, want = sw.load(out), sw.load(reference)
+    for name in want:
+        np.testing.assert_array_equal(got[name], want[name][:48], err_msg=f"{name}: two processes and one")
+    for name in want.nominal:
+        np.testing.assert_array_equal(got.nominal[name], want.nominal[name])
+
+
+def test_distributed_options_must_come_together(capsys):
+    assert cli.main(["sweep", str(DEMO), "--out", "x", "--coordinator", "localhost:1234"]) == 2
+    assert "give all of --coordinator, --num-processes and --process-id" in capsys.readouterr().err
+    assert cli.main(["sweep", str(DEMO), "--out", "x", "--coordinator", "localhost:1", "--num-processes", "2", "--process-id", "2"]) == 2
+    assert "--process-id must be 0 to 1" in capsys.readouterr().err
+
+
 def test_sigkill_then_resume_gives_the_same_files(reference, tmp_path, env):
     out = tmp_path / "killed"
     command = sweep_command(str(DEMO), "--out", str(out), "--samples", str(REFERENCE_SAMPLES))

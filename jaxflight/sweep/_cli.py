@@ -33,6 +33,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     sweep.add_argument("--chunk-size", type=_positive_int, metavar="N", help="samples per chunk (overrides the file)")
     sweep.add_argument("--dry-run", action="store_true", help="print the plan (inputs, chunks, devices) and fly nothing")
     sweep.add_argument("--float32", action="store_true", help="compute in float32 (default: the file's dtype, float64 if not set)")
+    several = sweep.add_argument_group(
+        "several hosts", "start the same command on every host (every process), with the same --out on a shared "
+        "file system: each process flies its own devices' share of every chunk, process 0 writes the results. "
+        "Under SLURM or Open MPI, --distributed alone finds the others; elsewhere give the three options below.",
+    )  # fmt: skip
+    several.add_argument("--distributed", action="store_true", help="join the other processes (jax.distributed.initialize) first")
+    several.add_argument("--coordinator", metavar="HOST:PORT", help="address of process 0's coordinator (implies --distributed)")
+    several.add_argument("--num-processes", type=_positive_int, metavar="N", help="number of processes (implies --distributed)")
+    several.add_argument("--process-id", type=int, metavar="I", help="this process's index, 0 to N - 1 (implies --distributed)")
     sweep.set_defaults(run=run_command)
     return sweep
 
@@ -83,6 +92,17 @@ def run_command(args: argparse.Namespace) -> int:
     """The ``sweep`` command (errors in the file or the folder raise ValueError: printed, exit 2)."""
     import jax
 
+    cluster = {"coordinator_address": args.coordinator, "num_processes": args.num_processes, "process_id": args.process_id}
+    if args.distributed or any(v is not None for v in cluster.values()):
+        given = {k: v for k, v in cluster.items() if v is not None}
+        if given and len(given) != 3:
+            print("jaxflight sweep: give all of --coordinator, --num-processes and --process-id, or none "
+                  "(under SLURM or Open MPI, --distributed alone)", file=sys.stderr)  # fmt: skip
+            return 2
+        if given and not 0 <= args.process_id < args.num_processes:
+            print(f"jaxflight sweep: --process-id must be 0 to {args.num_processes - 1}, got {args.process_id}", file=sys.stderr)
+            return 2
+        jax.distributed.initialize(**given)
     if not args.float32:
         jax.config.update("jax_enable_x64", True)  # float64 sweeps need it; float32 sweeps are unaffected
 
@@ -104,6 +124,10 @@ def run_command(args: argparse.Namespace) -> int:
         f"{len(plan.devices)} device(s) -> {args.out}" + (f" ({len(plan.done)} chunks already done)" if plan.done else "")
     )
     start = time.perf_counter()
+    if jax.process_index() != 0:  # process 0 shows the progress and writes
+        sw.run(sweep, args.out, resume=args.resume)
+        print(f"jaxflight sweep: process {jax.process_index()} of {jax.process_count()} done; process 0 wrote {args.out}")
+        return 0
     sw.run(sweep, args.out, resume=args.resume, progress=ProgressBar(sys.stderr, header=header))
     results = sw.load(args.out)
     counts = sw.summarize(results)["status"]

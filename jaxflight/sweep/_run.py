@@ -18,9 +18,11 @@ vectorised loops give a row's arithmetic in the last bits by the batch's
 size, and a program sharded over several devices is built through another
 pipeline than one for one device: sharding a chunk evenly over the devices
 differed by a few ulp between 1 and 4 devices.)
-Several hosts: start each with ``jax.distributed.initialize()`` on a
-shared folder; each flies its own devices' shards of every chunk, the
-results are gathered, and process 0 writes.
+Several hosts: start each with ``jax.distributed.initialize()`` (or
+``jaxflight sweep --distributed``) on a shared folder; each flies its own
+devices' shards of every chunk, the results are gathered, process 0 writes,
+and the others return when it has written everything. Tested with two
+processes on one machine: the same numbers as one process.
 """
 
 from __future__ import annotations
@@ -339,7 +341,14 @@ def run(sweep: Sweep, out: str | Path, *, resume: bool = False, progress: Progre
     out = Path(out)
     writer = jax.process_index() == 0
     spec = manifest(sweep)
-    done = set(_store.open_folder(out, spec, resume=resume, writer=writer))
+    several = jax.process_count() > 1
+    # every process checks the folder before any writes to it (all raise alike); then process 0 creates it
+    done = set(_store.open_folder(out, spec, resume=resume, writer=writer and not several))
+    if several:
+        _sync(f"jaxflight sweep {sweep.digest} checked")
+        if writer:
+            _store.open_folder(out, spec, resume=resume, writer=True)
+        _sync(f"jaxflight sweep {sweep.digest} opened")
     devices = jax.devices()
     fly_shard = chunk_function(sweep)
 
@@ -371,4 +380,12 @@ def run(sweep: Sweep, out: str | Path, *, resume: bool = False, progress: Progre
         from jaxflight.sweep._summary import write_summary
 
         write_summary(out, _store.load(out))
+    if several:  # the others return when the results are complete
+        _sync(f"jaxflight sweep {sweep.digest} written")
     return out
+
+
+def _sync(name: str) -> None:
+    from jax.experimental import multihost_utils
+
+    multihost_utils.sync_global_devices(name)
