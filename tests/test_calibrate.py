@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxflight import f16
+from jaxflight import Status, f16
 from jaxflight import point_mass as pm
 from jaxflight.calibrate import _data, _fit
 from jaxflight.calibrate._calibrate import calibrate_condition
@@ -189,16 +189,57 @@ def test_calibration_file_round_trip(tmp_path):
     assert float(q.tau_beta) == 0.37
 
 
-def test_shipped_calibration_loads_and_states_its_provenance():
+SHIPPED_ALTITUDES = (1000.0, 3000.0, 5000.0, 7000.0, 9000.0)  # m
+SHIPPED_AIRSPEEDS = (150.0, 200.0, 250.0)  # m/s
+
+
+def _shipped():
     from importlib import resources
 
-    path = resources.files("jaxflight").joinpath("data/point_mass_calibration.json")
-    doc = _file.read_calibration(path)
-    (c,) = doc["conditions"]
-    assert (c["altitude_m"], c["airspeed_m_s"]) == (H, V)
-    assert c["provenance"]["loss"]["calibrated"] < c["provenance"]["loss"]["initial"]
-    p = pm.load_params(path)
-    assert all(0.05 < float(t) < 2.0 for t in (p.tau_alpha, p.tau_beta, p.tau_phi))
+    with resources.as_file(resources.files("jaxflight").joinpath("data", _file.SHIPPED_CALIBRATION)) as path:
+        return _file.read_calibration(path)
+
+
+def test_shipped_schedule_covers_its_grid_and_states_its_provenance():
+    doc = _shipped()
+    cells = {(c["altitude_m"], c["airspeed_m_s"]): c for c in doc["conditions"]}
+    assert sorted(cells) == sorted((h, v) for h in SHIPPED_ALTITUDES for v in SHIPPED_AIRSPEEDS)
+    for (h, v), c in cells.items():
+        assert c["provenance"]["condition"] == {"altitude_m": h, "airspeed_m_s": v}
+        assert c["provenance"]["loss"]["calibrated"] < c["provenance"]["loss"]["initial"], (h, v)
+        p = pm.calibrated_params(h, v)
+        # at a grid node: that node's own tables and time constants, nothing mixed in
+        for name in ("cl", "cd", "cc"):
+            np.testing.assert_array_equal(np.asarray(getattr(p, name).values), np.asarray(c[name]))
+        assert [float(p.tau_alpha), float(p.tau_beta), float(p.tau_phi)] == [c["tau_s"][k] for k in ("alpha", "beta", "phi")]
+        assert all(0.05 < t < 2.0 for t in c["tau_s"].values()), (h, v, c["tau_s"])
+
+
+def test_shipped_schedule_trims_where_the_rigid_body_does():
+    """Level flight, which the fit never saw as such: at every node the calibrated
+    point-mass model trims within 0.1 deg of alpha of the F-16's own trim (Table 1
+    misses it by 0.16 deg at 3000 m, 200 m/s)."""
+    rb = f16.default_params(jnp.float64)
+    for h in SHIPPED_ALTITUDES:
+        for v in SHIPPED_AIRSPEEDS:
+            rb_alpha = float(f16.air_data(rb, f16.trim(rb, v, h).state).alpha)
+            trim = pm.trim(pm.calibrated_params(h, v), v, h)
+            assert int(trim.status) == Status.OK, (h, v)
+            assert abs(float(trim.command.alpha) - rb_alpha) < np.radians(0.1), (h, v, np.degrees(float(trim.command.alpha)), np.degrees(rb_alpha))
+
+
+def test_shipped_schedule_interpolates_and_refuses_conditions_outside_it():
+    cells = {(c["altitude_m"], c["airspeed_m_s"]): c for c in _shipped()["conditions"]}
+    # midway between four nodes: their mean, computed here from the file's numbers
+    q = pm.calibrated_params(4000.0, 175.0)
+    corners = [(3000.0, 150.0), (3000.0, 200.0), (5000.0, 150.0), (5000.0, 200.0)]
+    for name in ("cl", "cd", "cc"):
+        want = np.mean([np.asarray(cells[k][name]) for k in corners], axis=0)
+        np.testing.assert_allclose(np.asarray(getattr(q, name).values), want, rtol=1e-12, atol=1e-15)
+    assert float(q.tau_beta) == pytest.approx(np.mean([cells[k]["tau_s"]["beta"] for k in corners]), rel=1e-12)
+    for h, v in ((12000.0, 200.0), (500.0, 200.0), (3000.0, 120.0), (3000.0, 260.0), (float("nan"), 200.0)):
+        with pytest.raises(ValueError, match="outside the shipped calibration"):
+            pm.calibrated_params(h, v)
 
 
 def test_schedule_interpolates_bilinearly_between_conditions(tmp_path):

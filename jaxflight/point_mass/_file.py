@@ -204,23 +204,44 @@ def load_params(path, altitude: float | None = None, airspeed: float | None = No
 
 
 SHIPPED_CALIBRATION = "point_mass_calibration.json"
-"""The calibration shipped in ``jaxflight/data``: the paper's flight
-condition (3000 m, 200 m/s), fitted by ``jaxflight calibrate`` to rigid-body
-rollouts (coordinated turns, alpha and sideslip steps, flat turns; the
-paper's maneuvers 1-3 held out)."""
+"""The calibration schedule shipped in ``jaxflight/data``: tables and time
+constants fitted by ``jaxflight calibrate`` to rigid-body rollouts
+(coordinated turns, alpha and sideslip steps, flat turns; the paper's
+maneuvers 1-3 held out) at each condition of a grid of altitudes and
+airspeeds."""
 
 
-def calibrated_params(altitude: float | None = None, airspeed: float | None = None, dtype=None):
-    """Point-mass params with the shipped calibrated tables and time constants.
+def calibrated_params(altitude: float = 3000.0, airspeed: float = 200.0, dtype=None):
+    """Point-mass params with the shipped calibrated tables and time constants
+    at a flight condition.
 
     :func:`~jaxflight.point_mass.default_params` holds the paper's Table 1,
     fitted by its authors to their rigid body; these are fitted to this
-    package's F-16 (see ``jaxflight calibrate``). ``altitude`` (m) and
-    ``airspeed`` (m/s) pick a condition of a schedule (the shipped file holds
-    one condition, used everywhere).
+    package's F-16 (``jaxflight calibrate``) at each condition of the shipped
+    schedule (:data:`SHIPPED_CALIBRATION`) and interpolated bilinearly in
+    altitude and airspeed between them.
+
+    Args:
+        altitude: altitude (m), within the schedule (1000-9000 m); default the
+            paper's 3000 m.
+        airspeed: airspeed (m/s), within the schedule (150-250 m/s); default
+            the paper's 200 m/s.
+        dtype: floating dtype (default JAX's default float).
+
+    Raises:
+        ValueError: a condition outside the schedule (no extrapolation: fit
+            your own with ``jaxflight calibrate`` and :func:`load_params`).
     """
     from importlib import resources
 
     path = resources.files("jaxflight") / "data" / SHIPPED_CALIBRATION
     with resources.as_file(path) as file:
+        hs, vs, _ = grid_of(read_calibration(file)["conditions"], SHIPPED_CALIBRATION)
+        for name, value, grid, unit in (("altitude", altitude, hs, "m"), ("airspeed", airspeed, vs, "m/s")):
+            if not (np.isfinite(float(value)) and grid[0] <= float(value) <= grid[-1]):
+                raise ValueError(
+                    f"calibrated_params: {name} {float(value):g} {unit} is outside the shipped calibration "
+                    f"({grid[0]:g}-{grid[-1]:g} {unit}); calibrate that condition with `jaxflight calibrate` and "
+                    "load it with point_mass.load_params, or use point_mass.default_params() (Table 1)"
+                )  # fmt: skip
         return load_params(file, altitude, airspeed, dtype)
