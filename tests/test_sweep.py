@@ -437,3 +437,11 @@ def test_rigid_body_autopilot_task_holds_its_trim_in_a_crosswind(tmp_path):
     np.testing.assert_allclose(res["final_y"], 0.0, atol=1.0)
     np.testing.assert_allclose(res["final_h"], 3000.0, atol=0.5)
     np.testing.assert_allclose(res["final_x"], np.sqrt(200.0**2 - res["wind_speed"] ** 2) * 4.0, rtol=2e-3)
+    # the drawn xcg reaches the aircraft: each flies at the alpha of its own calm-air trim
+    # with that cg (air-relative, a constant wind changes nothing), found here by f16.trim
+    from jaxflight import f16
+
+    params = f16.default_params()
+    trims = [float(f16.air_data(params, f16.trim(params.replace(xcg=float(x)), 200.0, 3000.0).state).alpha) for x in res["params_xcg"]]
+    assert abs(trims[0] - trims[1]) > 1e-4  # the two cg positions trim apart by more than the tolerance below
+    np.testing.assert_allclose(res["final_alpha"], trims, atol=2e-5)
