@@ -15,7 +15,13 @@ step at which it happened. Nothing raises inside a batch.
 For gradients through long horizons the scan is split into segments, each
 wrapped in ``jax.checkpoint``: the backward pass stores only the state at
 segment boundaries and recomputes one segment at a time, so memory grows with
-``n / segment + segment`` steps instead of ``n``.
+``n / segment + segment`` steps instead of ``n``. Within a segment each step is
+rematerialised as well (nothing of a step's interior is saved): the
+recomputed segment keeps only its states, and each step's backward pass
+recomputes that step. The forward pass thus runs three times in a gradient
+instead of two, but no step's intermediates are stacked: measured, the
+point-mass gradient took the same time, less than half the memory and less
+time to compile.
 """
 
 from __future__ import annotations
@@ -162,8 +168,18 @@ def rollout(
         return (y_next, status, status_step), u
 
     n_blocks = n_steps // save_every
+    if checkpoint is not None:
+        # each step rematerialised too: a segment's backward pass recomputes one step at a
+        # time from its saved state instead of stacking every step's intermediates. Measured
+        # A/B, alternately in one process (point-mass 100-s gradient): the same time within
+        # the machine's noise, planned memory 379 -> 160 MB at float32 batch 1,024, and
+        # 17-28 % less compile time (30.6 -> 25.3 s; float64 batch 1: 29.5 -> 21.1 s)
+        step = jax.checkpoint(step, policy=jax.checkpoint_policies.nothing_saveable)
 
     def block(carry, xs_block):
+        if save_every == 1:  # one step per saved state: no inner loop
+            carry, u = step(carry, jax.tree.map(lambda a: a[0], xs_block))
+            return carry, (carry[0], u)
         carry, us = lax.scan(step, carry, xs_block)
         return carry, (carry[0], jax.tree.map(lambda a: a[0], us))
 

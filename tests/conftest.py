@@ -4,7 +4,6 @@
   round-off; a float32 test casts its inputs explicitly.
 * rank promotion raises: an accidental broadcast of mismatched ranks inside
   jaxflight is an error, not a silent reshape.
-* XLA's backend optimisation level 0 (compile time; see below).
 * a persistent XLA compilation cache for the session, shared with the
   notebook kernels the tests start (they inherit the environment), so a
   program the suite has compiled once is not compiled again there.
@@ -14,12 +13,6 @@
 """
 
 import os
-
-# The suite is dominated by XLA compile time (long scans, their gradients);
-# LLVM's backend optimisation is not what the tests check (XLA's own graph
-# passes still run; float semantics are the same), and level 0 cut the
-# point-mass and CLI tests from 177 s to 152 s. Benchmarks run at the default.
-os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_backend_optimization_level=0".strip()
 
 # JAX reads these when it starts; the directory lives as long as the session
 import atexit  # noqa: E402

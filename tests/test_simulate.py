@@ -167,8 +167,7 @@ def test_rollout_gradient_matches_finite_differences(params, trimmed, rollout_gr
     # relative to the gradient's size: over 1 s the throttle component is
     # 2,000 times smaller than the elevator's and its differences carry more round-off
     np.testing.assert_allclose(grad, np.asarray(fd), rtol=1e-6, atol=1e-7 * np.max(np.abs(grad)))
-    unchecked = jax.jit(jax.grad(_loss(params, trimmed, GRADIENT_STEPS, None)))  # no checkpointing: the same numbers
-    np.testing.assert_allclose(grad, np.asarray(unchecked(delta)), rtol=1e-10)
+    # that checkpointing does not change a gradient is the integrator's, tested in test_integrate.py
 
 
 def test_float32_gradient_is_finite_and_close(params, trimmed, rollout_grad):

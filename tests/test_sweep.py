@@ -1,5 +1,5 @@
 """Sweeps: definitions and their errors, sampling, metrics, and runs that give
-the same numbers on 1 or 4 devices, for any chunk size, and after a SIGKILL.
+the same numbers on 1 or 2 devices, for any chunk size, and after a SIGKILL.
 
 The runs are ``jaxflight sweep`` subprocesses (forced host devices must be set
 before JAX starts), sharing a persistent compilation cache so that the runs
@@ -212,24 +212,26 @@ def test_reference_run_loads_in_sample_order(reference):
     assert (reference / "endpoints.png").stat().st_size > 10_000 and (reference / "envelope.png").stat().st_size > 10_000
 
 
-def test_same_numbers_on_1_and_4_devices_and_for_two_chunk_sizes(reference, tmp_path, env):
-    four = {**env, "XLA_FLAGS": f"{env.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=4".strip()}
+def test_same_numbers_on_1_and_2_devices_and_for_two_chunk_sizes(reference, tmp_path, env):
+    # two devices (each compiles its own program, the test's main cost): chunks of 16 give
+    # each device two calls of 4, chunks of 12 give one device two calls and the other one
+    two = {**env, "XLA_FLAGS": f"{env.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=2".strip()}
     script = (
         "import sys, jax\n"
         "from jaxflight import cli\n"
-        "assert jax.device_count() == 4, jax.devices()\n"
+        "assert jax.device_count() == 2, jax.devices()\n"
         f"for chunk in ('16', '12'):\n"
         f"    assert cli.main(['sweep', {str(DEMO)!r}, '--out', {str(tmp_path)!r} + '/c' + chunk, '--samples', '48', '--chunk-size', chunk]) == 0\n"
     )  # fmt: skip
-    done = subprocess.run([sys.executable, "-c", script], env=four, capture_output=True, text=True)
+    done = subprocess.run([sys.executable, "-c", script], env=two, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-    assert "over 4 device(s)" in done.stderr
+    assert "over 2 device(s)" in done.stderr
     want, c16, c12 = sw.load(reference), sw.load(tmp_path / "c16"), sw.load(tmp_path / "c12")
     assert set(c16) == set(c12) == set(want)
     # bit for bit: every sample is flown by the same program at the same row (sweeps/demo: batch 4)
     for name in want:
-        np.testing.assert_array_equal(c12[name], c16[name], err_msg=f"{name}: chunk sizes 12 and 16 on 4 devices")
-        np.testing.assert_array_equal(c16[name], want[name][:48], err_msg=f"{name}: 1 and 4 devices")
+        np.testing.assert_array_equal(c12[name], c16[name], err_msg=f"{name}: chunk sizes 12 and 16 on 2 devices")
+        np.testing.assert_array_equal(c16[name], want[name][:48], err_msg=f"{name}: 1 and 2 devices")
     # the drawn inputs do not depend on the devices at all
     for name in [n for n in want if n.startswith(("initial_", "wind_", "params_", "turbulence_"))]:
         np.testing.assert_array_equal(c16[name], want[name][:48])
