@@ -181,15 +181,28 @@ def load_params(path, altitude: float | None = None, airspeed: float | None = No
     Raises:
         ValueError: the file is missing, corrupt or foreign, or a schedule is asked for no condition.
     """
+    return _params_from(read_calibration(path), str(path), altitude, airspeed, dtype)
+
+
+def _params_from(doc: dict, where: str, altitude, airspeed, dtype, refuse_outside: str | None = None):
+    """Params of a read calibration document at (altitude, airspeed), clamped at the grid's
+    edges, or, with ``refuse_outside`` (the schedule's name in the message), refused outside it."""
     import jax.numpy as jnp
 
     from jaxflight import point_mass as pm
     from jaxflight._tables import Axis, Table2D
 
-    doc = read_calibration(path)
-    hs, vs, cells = grid_of(doc["conditions"], str(path))
+    hs, vs, cells = grid_of(doc["conditions"], where)
+    if refuse_outside is not None:
+        for name, value, grid, unit in (("altitude", altitude, hs, "m"), ("airspeed", airspeed, vs, "m/s")):
+            if not (np.isfinite(float(value)) and grid[0] <= float(value) <= grid[-1]):
+                raise ValueError(
+                    f"calibrated_params: {name} {float(value):g} {unit} is outside {refuse_outside} "
+                    f"({grid[0]:g}-{grid[-1]:g} {unit}); calibrate that condition with `jaxflight calibrate` and "
+                    "load it with point_mass.load_params, or use point_mass.default_params() (Table 1)"
+                )  # fmt: skip
     if len(cells) > 1 and (altitude is None or airspeed is None):
-        raise ValueError(f"{path} holds a schedule of {len(cells)} flight conditions: give altitude (m) and airspeed (m/s)")
+        raise ValueError(f"{where} holds a schedule of {len(cells)} flight conditions: give altitude (m) and airspeed (m/s)")
     weights = _interpolate(hs, vs, cells, 0.0 if altitude is None else float(altitude), 1.0 if airspeed is None else float(airspeed))
     mix = lambda get: sum(w * np.asarray(get(cells[k]), float) for k, w in weights)  # noqa: E731
     first = doc["conditions"][0]
@@ -236,12 +249,5 @@ def calibrated_params(altitude: float = 3000.0, airspeed: float = 200.0, dtype=N
 
     path = resources.files("jaxflight") / "data" / SHIPPED_CALIBRATION
     with resources.as_file(path) as file:
-        hs, vs, _ = grid_of(read_calibration(file)["conditions"], SHIPPED_CALIBRATION)
-        for name, value, grid, unit in (("altitude", altitude, hs, "m"), ("airspeed", airspeed, vs, "m/s")):
-            if not (np.isfinite(float(value)) and grid[0] <= float(value) <= grid[-1]):
-                raise ValueError(
-                    f"calibrated_params: {name} {float(value):g} {unit} is outside the shipped calibration "
-                    f"({grid[0]:g}-{grid[-1]:g} {unit}); calibrate that condition with `jaxflight calibrate` and "
-                    "load it with point_mass.load_params, or use point_mass.default_params() (Table 1)"
-                )  # fmt: skip
-        return load_params(file, altitude, airspeed, dtype)
+        doc = read_calibration(file)  # once: the checks and the params come from the same reading
+    return _params_from(doc, SHIPPED_CALIBRATION, altitude, airspeed, dtype, refuse_outside="the shipped calibration")
