@@ -4,6 +4,13 @@
   round-off; a float32 test casts its inputs explicitly.
 * rank promotion raises: an accidental broadcast of mismatched ranks inside
   jaxflight is an error, not a silent reshape.
+* XLA's CPU backend without its newer fusion emitters
+  (``--xla_cpu_use_fusion_emitters=false``): the suite is bound by compile
+  time, and this compiles a 100-step F-16 rollout gradient in about 22 s
+  instead of 29 s (forward 7.6 s instead of 9.2 s; the calibration notebook
+  126 s instead of 153 s), with the same run times within the machine's noise.
+  It changes code generation, not the operations: results agree to round-off.
+  The package itself keeps XLA's defaults.
 * a persistent XLA compilation cache for the session, shared with the
   notebook kernels the tests start (they inherit the environment), so a
   program the suite has compiled once is not compiled again there.
@@ -22,6 +29,9 @@ import tempfile  # noqa: E402
 _CACHE = tempfile.mkdtemp(prefix="jaxflight-test-xla-cache-")
 atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", _CACHE)
+_FLAGS = os.environ.get("XLA_FLAGS", "")
+if "xla_cpu_use_fusion_emitters" not in _FLAGS:
+    os.environ["XLA_FLAGS"] = f"{_FLAGS} --xla_cpu_use_fusion_emitters=false".strip()
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
 
@@ -39,23 +49,34 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "jaxflight"))
 import pytest  # noqa: E402
 
 
-# The groups that take longest (seconds on the 2-core machine, measured with
-# --durations), handed out first so that no worker is left with a long one at
-# the end; the others follow in file order.
+# The groups that take longest (seconds of one worker in a 2-worker run on the
+# 2-core machine, measured with --durations), handed out first so that no
+# worker is left with a long one at the end; the others follow in file order.
 LONGEST_FIRST = (
-    "calibration.ipynb",  # ~250 s
-    "test_simulate",  # ~300 s, many small F-16 tests
-    "test_sweep",  # ~320 s, subprocess runs
-    "test_point_mass",  # ~200 s
-    "test_calibrate",  # ~160 s
-    "test_study",
+    "test_sweep",  # ~330 s with its notebook, subprocess runs
+    "test_calibrate",  # ~250 s with its notebook
+    "test_simulate",  # ~320 s, many small F-16 tests
+    "test_point_mass",  # ~170 s
+    "test_study",  # ~100 s with its notebook
     "test_autopilot",
 )
+
+NOTEBOOK_GROUPS = {
+    "calibration.ipynb": "test_calibrate",
+    "comparison.ipynb": "test_study",
+    "sweep.ipynb": "test_sweep",
+}
+"""The test module each notebook runs beside: the notebook flies the programs of
+that module's tests (the same designs and shapes), so on the same worker, one
+after the other, the persistent compilation cache compiles them once."""
 
 
 def _group(item) -> str:
     module = item.module.__name__
-    return item.nodeid if module.endswith("test_notebooks") else module
+    if not module.endswith("test_notebooks"):
+        return module
+    beside = NOTEBOOK_GROUPS.get(item.callspec.params["path"].name)
+    return module.replace("test_notebooks", beside) if beside else item.nodeid
 
 
 def _rank(group: str) -> int:
@@ -66,9 +87,8 @@ def _rank(group: str) -> int:
 def pytest_collection_modifyitems(config, items):
     """Groups for ``pytest -n auto --dist loadgroup`` (the README's command): a
     module's tests run on one worker, so its module fixtures are built once,
-    except the notebooks, each a group of its own (the calibration notebook
-    is the longest single test and would otherwise hold the other two). The
-    longest groups come first (a stable sort: a module's tests keep their order)."""
+    and each notebook runs with the module of :data:`NOTEBOOK_GROUPS`. The
+    longest groups come first (a stable sort: a group's tests keep their order)."""
     for item in items:
         item.add_marker(pytest.mark.xdist_group(name=_group(item)))
     items.sort(key=lambda item: _rank(_group(item)))

@@ -64,18 +64,25 @@ def test_fit_lag_recovers_a_first_order_time_constant():
 # --------------------------------------------------------------------------- the fit
 
 
+# The design, duration and window of notebooks/calibration.ipynb, which runs on the same
+# worker after this module (tests/conftest.py): the same shapes, so the persistent
+# compilation cache compiles the training rollouts and the loss's gradient once for both.
+NOTEBOOK_MEMBERS = ("turn_30", "turn_-45", "alpha_steps", "sideslip_2.5", "sideslip_5", "flat_turn_7.5")
+NOTEBOOK_DURATION = 10.0  # s
+
+
 def _tiny_members():
     members = {m.name: m for m in _data.design(0.0237)}
-    return tuple(members[n] for n in ("turn_30", "alpha_steps", "sideslip_2.5"))
+    return tuple(members[n] for n in NOTEBOOK_MEMBERS)
 
 
-TINY = dict(window=0.5, save_every=10, iterations=(2, 3))
+TINY = dict(window=2.5, save_every=10, iterations=(2, 3))
 
 
 @pytest.fixture(scope="module")
 def tiny_data():
-    """Three closed-loop rigid-body rollouts of 5 s (coordinated turn, alpha steps, sideslip steps)."""
-    return _data.training_data(H, V, duration=5.0, members=_tiny_members())
+    """Six closed-loop rigid-body rollouts of 10 s: coordinated turns, alpha steps, sideslip steps, a flat turn."""
+    return _data.training_data(H, V, duration=NOTEBOOK_DURATION, members=_tiny_members())
 
 
 @pytest.mark.slow

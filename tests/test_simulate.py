@@ -35,11 +35,18 @@ def test_trimmed_flight_holds_for_60_s(params):
         assert float(traj.final.x[i]) == pytest.approx(speed * 60.0, rel=1e-6)
 
 
+# Several tests fly the trimmed aircraft for SHORT steps of 0.01 s with constant
+# controls in calm air: one compiled program serves them all (the suite is bound
+# by compile time; a rollout compiles once per step count, dt and control form).
+SHORT = 300
+
+
 def test_time_axis_comes_from_the_step_index(params, trimmed):
-    traj = f16.simulate(params, trimmed.state, trimmed.controls, n_steps=700, dt=0.01)
-    assert traj.time.shape == (701,)
-    np.testing.assert_array_equal(np.asarray(traj.time), np.arange(701) * 0.01)
-    assert float(traj.time[-1]) == 7.0
+    traj = f16.simulate(params, trimmed.state, trimmed.controls, n_steps=SHORT, dt=0.01)
+    assert traj.time.shape == (SHORT + 1,)
+    np.testing.assert_array_equal(np.asarray(traj.time), np.arange(SHORT + 1) * 0.01)
+    assert float(traj.time[-1]) == 3.0
+    assert sum([0.01] * SHORT) != 3.0  # what adding up the steps would have given instead
 
 
 def test_crosswind_drift(params):
@@ -66,8 +73,8 @@ def test_wind_varying_with_position(params, trimmed):
         return jnp.stack([jnp.zeros(()), data * (-position[2]) / 3000.0, jnp.zeros(())])
 
     wind = Wind.from_function(shear, data=jnp.asarray(10.0))
-    traj = f16.simulate(params, trimmed.state, trimmed.controls, duration=2.0, wind=wind)
-    calm = f16.simulate(params, trimmed.state, trimmed.controls, duration=2.0)
+    traj = f16.simulate(params, trimmed.state, trimmed.controls, n_steps=SHORT, wind=wind)
+    calm = f16.simulate(params, trimmed.state, trimmed.controls, n_steps=SHORT)
     assert int(traj.status) == Status.OK
     # a sudden 10 m/s sideways air velocity: the aircraft sees sideslip
     beta = f16.air_data(params, trimmed.state, wind).beta
@@ -77,7 +84,7 @@ def test_wind_varying_with_position(params, trimmed):
 
 def test_control_forms_agree(params, trimmed):
     c = trimmed.controls
-    n = 300
+    n = SHORT
     const = f16.simulate(params, trimmed.state, c, n_steps=n)
     arrays = f16.simulate(params, trimmed.state, jax.tree.map(lambda a: jnp.full((n,), a), c))
     feedback = f16.simulate(params, trimmed.state, lambda t, s: c, n_steps=n)
@@ -114,10 +121,10 @@ def test_actuator_follows_first_order_lag_and_rate_limit(params, trimmed):
     t = np.asarray(small.time)
     expected = float(trimmed.controls.elevator) + 0.01 * (1.0 - np.exp(-20.2 * t))  # 0.2 rad/s peak rate: unlimited
     np.testing.assert_allclose(np.asarray(small.state.elevator), expected, atol=1e-9)
-    big = f16.simulate(params, trimmed.state, trimmed.controls.replace(elevator=jnp.asarray(0.5)), duration=0.2, dt=0.001)
+    big = f16.simulate(params, trimmed.state, trimmed.controls.replace(elevator=jnp.asarray(0.5)), duration=0.3, dt=0.001)
     rate = np.diff(np.asarray(big.state.elevator)) / 0.001
     np.testing.assert_allclose(rate[:100], math.radians(60.0), rtol=1e-9)  # rate-limited at 60 deg/s
-    long = f16.simulate(params, trimmed.state, trimmed.controls.replace(elevator=jnp.asarray(0.5)), duration=3.0, dt=0.01)
+    long = f16.simulate(params, trimmed.state, trimmed.controls.replace(elevator=jnp.asarray(0.5)), n_steps=SHORT, dt=0.01)
     assert float(jnp.max(long.state.elevator)) <= math.radians(25.0) + 1e-12  # position limit
 
 
@@ -145,51 +152,49 @@ def _loss(params, trimmed, n_steps, checkpoint):
 
 
 # The gradient tests share one rollout configuration (100 steps, default
-# checkpointing) and one jitted gradient: compiled once for the module (the
-# suite is bound by compile time; an un-jitted jax.grad compiles its forward
-# and backward halves apart, and slower).
+# checkpointing) and one compiled gradient, batched: jit(vmap(grad)) over
+# DELTAS, compiled once for the module (the suite is bound by compile time; an
+# un-jitted jax.grad compiles its forward and backward halves apart, and slower).
 GRADIENT_STEPS = 100
+DELTAS = jnp.asarray([[0.0005, 0.01], [-0.0004, -0.008], [5e-3, 0.05]])
+"""Elevator (rad) and throttle offsets from the trim. The first two are small
+enough that alpha stays inside one table cell (1.0-1.4 deg): the loss is then
+smooth and central differences converge to the gradient. The third, larger,
+is for the float32 comparison."""
 
 
 @pytest.fixture(scope="module")
-def rollout_grad(params, trimmed):
-    return jax.jit(jax.grad(_loss(params, trimmed, GRADIENT_STEPS, "auto")))
+def rollout_grads(params, trimmed):
+    return np.asarray(jax.jit(jax.vmap(jax.grad(_loss(params, trimmed, GRADIENT_STEPS, "auto"))))(DELTAS))
 
 
-def test_rollout_gradient_matches_finite_differences(params, trimmed, rollout_grad):
+def test_batched_rollout_gradient_matches_finite_differences_per_element(params, trimmed, rollout_grads):
+    """Each lane of vmap(grad) is its own element's gradient: checked against central
+    differences of the unbatched loss at that element."""
     loss = jax.jit(_loss(params, trimmed, GRADIENT_STEPS, "auto"))
-    # small enough that alpha stays inside one table cell (1.0-1.4 deg): the
-    # loss is then smooth and central differences converge to the gradient
-    delta = jnp.asarray([0.0005, 0.01])
-    grad = np.asarray(rollout_grad(delta))
     eps = 1e-5  # the throttle component is small: below this, round-off dominates the differences
-    fd = [(loss(delta.at[i].add(eps)) - loss(delta.at[i].add(-eps))) / (2 * eps) for i in range(2)]
-    # relative to the gradient's size: over 1 s the throttle component is
-    # 2,000 times smaller than the elevator's and its differences carry more round-off
-    np.testing.assert_allclose(grad, np.asarray(fd), rtol=1e-6, atol=1e-7 * np.max(np.abs(grad)))
+    for k in (0, 1):
+        delta, grad = DELTAS[k], rollout_grads[k]
+        fd = [(loss(delta.at[i].add(eps)) - loss(delta.at[i].add(-eps))) / (2 * eps) for i in range(2)]
+        # relative to the gradient's size: over 1 s the throttle component is
+        # 2,000 times smaller than the elevator's and its differences carry more round-off
+        np.testing.assert_allclose(grad, np.asarray(fd), rtol=1e-6, atol=1e-7 * np.max(np.abs(grad)), err_msg=f"element {k}")
+    assert np.all(np.abs(rollout_grads[0] - rollout_grads[1]) > 1e-6 * np.abs(rollout_grads[0]))  # the lanes differ
     # that checkpointing does not change a gradient is the integrator's, tested in test_integrate.py
 
 
-def test_float32_gradient_is_finite_and_close(params, trimmed, rollout_grad):
-    """The same loss in float32 (params and trim cast) against the float64 gradient."""
+def test_float32_gradient_is_finite_and_close(params, trimmed, rollout_grads):
+    """The same loss in float32 (params and trim cast), unbatched, against the float64 gradient."""
     cast = lambda tree: jax.tree.map(lambda a: jnp.asarray(a, jnp.float32) if jnp.issubdtype(jnp.result_type(a), jnp.floating) else a, tree)  # noqa: E731
     params32 = f16.default_params(jnp.float32)
     trim32 = f16.trim(params32, 200.0, 3000.0)
     assert trim32.state.u.dtype == jnp.float32
     # an offset large enough that the altitude error is far above float32's
     # resolution of 3000 m (2.4e-4 m)
-    delta = np.asarray([5e-3, 0.05])
+    delta = np.asarray(DELTAS[2])
     g32 = jax.jit(jax.grad(_loss(params32, cast(trim32), GRADIENT_STEPS, "auto")))(jnp.asarray(delta, jnp.float32))
-    g64 = rollout_grad(jnp.asarray(delta, jnp.float64))
     assert g32.dtype == jnp.float32 and bool(jnp.all(jnp.isfinite(g32)))
-    np.testing.assert_allclose(np.asarray(g32, float), np.asarray(g64), rtol=1e-2)
-
-
-def test_vmap_of_grad_equals_grad_per_element(params, trimmed, rollout_grad):
-    deltas = jnp.asarray([[0.001, 0.0], [-0.002, 0.02], [0.0, -0.01]])
-    batched = np.asarray(jax.jit(jax.vmap(rollout_grad))(deltas))
-    for i in range(3):
-        np.testing.assert_allclose(batched[i], np.asarray(rollout_grad(deltas[i])), rtol=1e-10)
+    np.testing.assert_allclose(np.asarray(g32, float), rollout_grads[2], rtol=1e-2)
 
 
 def test_bad_rollout_input(params, trimmed):
