@@ -417,10 +417,11 @@ def test_float32_rollout_accuracy(params):
 
 def test_fly_and_rigid_flight_path_share_fields(params):
     trim = pm.trim(params, 200.0, 3000.0)
-    point = pm.fly(params, trim.state, trim.command, duration=1.0)
+    # one step each: the rigid body's rollout and flight path are then the programs of the next test
+    point = pm.fly(params, trim.state, trim.command, n_steps=1)
     rigid_params = f16.default_params(jnp.float64)
     rigid_trim = f16.trim(rigid_params, 200.0, 3000.0)
-    rigid = f16.flight_path(rigid_params, f16.simulate(rigid_params, rigid_trim.state, rigid_trim.controls, duration=1.0))
+    rigid = f16.flight_path(rigid_params, f16.simulate(rigid_params, rigid_trim.state, rigid_trim.controls, n_steps=1))
     diff = jax.tree.map(jnp.subtract, rigid.state, point.state)
     assert set(diff.__dict__) >= {"V", "gamma", "psi", "x", "y", "h", "alpha", "beta", "phi", "thrust"}
     np.testing.assert_allclose(point.state.V, trim.state.V, rtol=1e-12)
