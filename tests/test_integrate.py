@@ -84,3 +84,17 @@ def test_gradient_with_save_every_is_that_of_the_saved_states():
         got = jax.grad(_loss(n, checkpoint, save_every=5), argnums=(0, 1))(x0, forcing)
         for a, b in zip(got, want):
             np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-12, atol=1e-14, err_msg=f"checkpoint={checkpoint}")
+
+
+def test_vmap_of_gradient_equals_the_gradient_per_element():
+    """Batched with vmap, the checkpointed rollout's gradient is each element's own."""
+    n = 61
+    loss = _loss(n, "auto")
+    x0s = jnp.asarray([0.3, -0.1, 0.05])
+    forcings = jnp.stack([a * jnp.sin(0.1 * jnp.arange(n)) for a in (0.5, -0.2, 1.0)])
+    grad = jax.grad(loss, argnums=(0, 1))
+    batched = jax.jit(jax.vmap(grad))(x0s, forcings)
+    for k in range(3):
+        one = jax.jit(grad)(x0s[k], forcings[k])
+        for a, b in zip(batched, one):
+            np.testing.assert_allclose(np.asarray(a[k]), np.asarray(b), rtol=1e-12, atol=1e-14, err_msg=f"element {k}")

@@ -32,14 +32,12 @@ REFERENCE_SAMPLES = 160  # 10 chunks of 16: room to kill a run between its first
 
 
 @pytest.fixture(scope="module")
-def env(tmp_path_factory):
-    """The environment of the subprocesses: this one's (XLA flags of conftest) and its persistent
-    compilation cache (the session's, which the sweep notebook beside this module shares)."""
-    cache = os.environ.get("JAX_COMPILATION_CACHE_DIR") or tmp_path_factory.mktemp("jax-cache")
-    return {
-        **os.environ, "JAX_COMPILATION_CACHE_DIR": str(cache), "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
-        "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": "0",
-    }  # fmt: skip
+def env():
+    """The environment of the subprocesses: this one's, as tests/conftest.py set it (its XLA
+    flags and the session's persistent compilation cache, which the sweep notebook beside
+    this module shares)."""
+    assert os.environ.get("JAX_COMPILATION_CACHE_DIR"), "tests/conftest.py sets the session's compilation cache"
+    return dict(os.environ)
 
 
 def sweep_command(*args: str) -> list[str]:
