@@ -12,16 +12,17 @@ A per-sample :class:`~jaxflight.status.Status` is carried through the scan:
 the first problem met (non-finite state, leaving the model's envelope) and the
 step at which it happened. Nothing raises inside a batch.
 
-For gradients through long horizons the scan is split into segments, each
-wrapped in ``jax.checkpoint``: the backward pass stores only the state at
-segment boundaries and recomputes one segment at a time, so memory grows with
-``n / segment + segment`` steps instead of ``n``. Within a segment each step is
-rematerialised as well (nothing of a step's interior is saved): the
-recomputed segment keeps only its states, and each step's backward pass
-recomputes that step. The forward pass thus runs three times in a gradient
-instead of two, but no step's intermediates are stacked: measured, the
-point-mass gradient took the same time, less than half the memory and less
-time to compile.
+For gradients through long horizons each step is rematerialised (nothing
+of a step's interior is saved: its backward pass recomputes that step from
+its saved state), so reverse mode keeps one state per step, no
+intermediates. When states are saved less often than every step
+(``save_every > 1``), or when an int ``checkpoint`` asks for it, the scan is
+also split into segments, each wrapped in ``jax.checkpoint``: the backward
+pass then stores only the state at segment boundaries and recomputes one
+segment at a time, so memory grows with ``n / segment + segment`` steps
+instead of ``n``, at the price of one more forward pass. With ``"auto"`` and
+every state saved, the trajectory itself already holds a state per step, so
+segments would bound nothing and only cost that extra pass.
 """
 
 from __future__ import annotations
@@ -90,10 +91,17 @@ def finite_status(y: Any) -> jnp.ndarray:
     return jnp.where(finite, Status.OK, Status.NONFINITE).astype(jnp.int32)
 
 
-def _segment_length(n_blocks: int, checkpoint: int | str | None) -> int:
+def _segment_length(n_blocks: int, save_every: int, checkpoint: int | str | None) -> int | None:
+    """Saved blocks per checkpointed segment, or None for no segments."""
     if checkpoint is None:
-        return n_blocks
+        return None
     if checkpoint == "auto":
+        if save_every == 1:
+            # every state is an output anyway: segments would not bound memory
+            # (one state per step either way), only add a forward pass. Measured
+            # on the F-16's 65-s gradient at batch 1, alternately in one process:
+            # see benchmarks/README.md
+            return None
         # about sqrt(n) steps per segment; a divisor of n if one is near, so
         # that no separate tail segment has to be compiled
         root = max(1, math.isqrt(n_blocks))
@@ -127,10 +135,16 @@ def rollout(
         check: optional ``(t, y) -> int32 status`` for model envelopes; a
             non-finite check is always made.
         save_every: keep every ``save_every``-th state (must divide n_steps).
-        checkpoint: steps per rematerialised segment for reverse-mode
-            gradients: ``"auto"`` (about sqrt of the number of saved steps),
-            an int, or ``None`` (store everything; fastest backward pass,
-            memory grows with the horizon). No effect on the forward values.
+        checkpoint: reverse-mode memory against time. ``"auto"``: each
+            step rematerialised, so the backward pass keeps one state per
+            step (the size of the trajectory when ``save_every`` is 1); with
+            ``save_every > 1`` also segments of about sqrt(number of saved
+            states) saved states each, recomputed in the backward pass. An
+            int: segments of that many saved states, each step
+            rematerialised (memory ``n / segment + segment`` states; bounds
+            it where the batch is large). ``None``: store every step's
+            intermediates (memory grows with the horizon times the model's
+            size). No effect on the forward values.
 
     Returns:
         A :class:`Trajectory` with ``n_steps // save_every + 1`` states.
@@ -184,14 +198,16 @@ def rollout(
         return carry, (carry[0], jax.tree.map(lambda a: a[0], us))
 
     blocked = jax.tree.map(lambda a: a.reshape((n_blocks, save_every) + a.shape[1:]), xs)
-    seg = _segment_length(n_blocks, checkpoint)
-    n_seg, tail = divmod(n_blocks, seg)
+    seg = _segment_length(n_blocks, save_every, checkpoint)
 
     def segment(carry, xs_seg):
         return lax.scan(block, carry, xs_seg)
 
-    if checkpoint is not None:
+    if seg is None:
+        seg = n_blocks
+    else:
         segment = jax.checkpoint(segment)
+    n_seg, tail = divmod(n_blocks, seg)
 
     carry = (initial, jnp.int32(Status.OK), jnp.int32(-1))
     head = jax.tree.map(lambda a: a[: n_seg * seg].reshape((n_seg, seg) + a.shape[1:]), blocked)
