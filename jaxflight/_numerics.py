@@ -46,7 +46,19 @@ def safe_divide(num: jnp.ndarray, den: jnp.ndarray, floor: float = 1e-6) -> jnp.
     the Euler kinematics. The floor is far below any flyable value.
     """
     sign = jnp.where(den < 0, -1.0, 1.0)
-    return num / (sign * jnp.maximum(jnp.abs(den), floor))
+    size = jnp.abs(den)
+    return num / (sign * jnp.where(size < floor, floor, size))
+
+
+def clamp(x: jnp.ndarray, lower, upper) -> jnp.ndarray:
+    """``x`` limited to [lower, upper]: the values of ``jnp.clip``.
+
+    The derivative is a selection (1 inside, 0 outside the limits, the
+    inside's at a limit) where ``jnp.clip``'s splits ties between the
+    operands with a division per bound: in a rollout's reverse pass each of
+    those is a separate XLA kernel at small batch. NaN passes through.
+    """
+    return jnp.where(x < lower, lower, jnp.where(x > upper, upper, x))
 
 
 def materialize(*xs: jnp.ndarray) -> tuple[jnp.ndarray, ...]:

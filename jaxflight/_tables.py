@@ -144,6 +144,16 @@ class Table1D:
         f = c.offset.reshape(c.offset.shape + (1,) * (v.ndim - 1))
         return (1.0 - f) * v[c.index] + f * v[c.index + 1]
 
+    def columns_at(self, c: Cell) -> tuple[jnp.ndarray, ...]:
+        """The trailing columns of :meth:`at`, one array each.
+
+        The same values as unpacking ``at(c)``; the offset enters each column
+        on its own, so the reverse pass has no slice of a stacked result to
+        undo (one pad per column, each a separate kernel at small batch).
+        """
+        lo, hi, f = self.values[c.index], self.values[c.index + 1], c.offset
+        return tuple((1.0 - f) * lo[..., k] + f * hi[..., k] for k in range(lo.shape[-1]))
+
 
 @pytree_dataclass
 class Table2D:
@@ -184,6 +194,22 @@ class Table2D:
         low = (1.0 - fb) * v[i, j] + fb * v[i, j + 1]
         high = (1.0 - fb) * v[i + 1, j] + fb * v[i + 1, j + 1]
         return (1.0 - fa) * low + fa * high
+
+    def columns_at(self, ca: Cell, cb: Cell) -> tuple[jnp.ndarray, ...]:
+        """The tables of a :func:`stack` at precomputed cells, one array each.
+
+        The same values as unpacking ``at(ca, cb)`` along its last axis; the
+        offsets enter each table's value on its own, so the reverse pass has
+        no slice of a stacked result to undo.
+        """
+        v = self.values
+        i, j = ca.index, cb.index
+        c00, c01, c10, c11 = v[i, j], v[i, j + 1], v[i + 1, j], v[i + 1, j + 1]
+        fa, fb = ca.offset, cb.offset
+        return tuple(
+            (1.0 - fa) * ((1.0 - fb) * c00[..., k] + fb * c01[..., k]) + fa * ((1.0 - fb) * c10[..., k] + fb * c11[..., k])
+            for k in range(c00.shape[-1])
+        )
 
 
 def stack(*tables: Table2D) -> Table2D:

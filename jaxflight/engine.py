@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from jaxflight._numerics import clamp
 from jaxflight._pytree import pytree_dataclass
 from jaxflight._tables import Table2D, stack
 
@@ -57,7 +58,7 @@ def throttle_for_power(power: jnp.ndarray) -> jnp.ndarray:
 
 def _rtau(dp: jnp.ndarray) -> jnp.ndarray:
     """Reciprocal time constant (1/s) of the power lag for a power error dp (%)."""
-    return jnp.clip(1.9 - 0.036 * dp, 0.1, 1.0)
+    return clamp(1.9 - 0.036 * dp, 0.1, 1.0)
 
 
 def power_rate(power: jnp.ndarray, command: jnp.ndarray) -> jnp.ndarray:
@@ -83,9 +84,9 @@ def thrust_levels(engine: EngineParams, altitude: jnp.ndarray, mach: jnp.ndarray
     One lookup of the three stacked tables; below sea level the sea-level row
     is used (the book substitutes 0.01 ft for negative altitudes; here 0).
     """
-    altitude = jnp.maximum(altitude, 0.0)  # book: "if alt < 0: alt = 0.01" (ft)
+    altitude = jnp.where(altitude < 0.0, 0.0, altitude)  # book: "if alt < 0: alt = 0.01" (ft)
     tables = stack(engine.idle, engine.military, engine.maximum)
-    t_idle, t_mil, t_max = tables.at(tables.row_axis.cell(altitude), tables.col_axis.cell(mach))
+    t_idle, t_mil, t_max = tables.columns_at(tables.row_axis.cell(altitude), tables.col_axis.cell(mach))
     return t_idle, t_mil, t_max
 
 
@@ -111,13 +112,13 @@ def power_at(levels: tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray], thrust_comman
     dry = 50.0 * (thrust_command - t_idle) / (t_mil - t_idle)
     wet = AFTERBURNER_POWER + 50.0 * (thrust_command - t_mil) / (t_max - t_mil)
     power = jnp.where(thrust_command < t_mil, dry, wet)
-    return jnp.clip(power, 0.0, 100.0) if limit else power
+    return clamp(power, 0.0, 100.0) if limit else power
 
 
 def throttle_at(levels: tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray], thrust_command: jnp.ndarray) -> jnp.ndarray:
     """The throttle (0-1) whose steady thrust is ``thrust_command`` (N), from
     :func:`thrust_levels`: :func:`power_at` through the inverse gearing."""
-    return jnp.clip(throttle_for_power(power_at(levels, thrust_command)), 0.0, 1.0)
+    return clamp(throttle_for_power(power_at(levels, thrust_command)), 0.0, 1.0)
 
 
 def thrust(engine: EngineParams, power: jnp.ndarray, altitude: jnp.ndarray, mach: jnp.ndarray) -> jnp.ndarray:

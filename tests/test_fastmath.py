@@ -52,3 +52,16 @@ def test_gradients_are_the_analytic_ones():
     np.testing.assert_allclose(gy, np.asarray(xx) / r2, rtol=1e-14)
     np.testing.assert_allclose(gx, -np.asarray(y) / r2, rtol=1e-14)
     assert float(jax.grad(fm.atan2)(jnp.zeros(()), jnp.zeros(()))) == 0.0
+
+
+def test_clamp_is_clip_with_a_selecting_derivative():
+    """``_numerics.clamp``: the values of ``np.clip``; derivative 1 inside the
+    limits (and at them), 0 beyond; NaN passes through."""
+    from jaxflight._numerics import clamp
+
+    x = np.array([-3.0, -2.0, -1.999, 0.0, 0.5, 1.0, 1.001, 4.0])
+    lo, hi = -2.0, 1.0
+    np.testing.assert_array_equal(np.asarray(clamp(jnp.asarray(x), lo, hi)), np.clip(x, lo, hi))
+    grad = jax.vmap(jax.grad(lambda v: clamp(v, lo, hi)))(jnp.asarray(x))
+    np.testing.assert_array_equal(np.asarray(grad), [0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0])
+    assert np.isnan(float(clamp(jnp.float64(np.nan), lo, hi)))

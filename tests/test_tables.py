@@ -165,6 +165,38 @@ def test_2d_lookup_with_trailing_dims_and_stack():
         _close(out4, interp2(rows, cols, trailing, a, b), 10.0 * np.max(np.abs(trailing)))
 
 
+def test_columns_at_are_the_columns_of_the_lookup_and_their_gradients():
+    """``columns_at`` (one array per stacked table or trailing column) gives the
+    numpy bilinear/linear values of each column, and the same input gradients
+    (reverse and forward mode) as the stacked lookup's columns."""
+    rows, cols = GRIDS["nonuniform"], INEXACT_UNIFORM_GRIDS["mach_0_to_1"]
+    ra, ca = Axis(rows, "r"), Axis(cols, "c")
+    rng = np.random.default_rng(16)
+    vs = [rng.normal(scale=10.0, size=(len(rows), len(cols))) for _ in range(3)]
+    stacked = stack(*(Table2D(values=jnp.asarray(v), row_axis=ra, col_axis=ca) for v in vs))
+    y = _values(len(rows), 4, seed=17)
+    t1 = Table1D(values=jnp.asarray(y), axis=ra)
+
+    def by_columns2(a, b):
+        return jnp.stack(stacked.columns_at(ra.cell(a), ca.cell(b)))
+
+    def by_lookup2(a, b):
+        return stacked.at(ra.cell(a), ca.cell(b))
+
+    def by_columns1(a):
+        return jnp.stack(t1.columns_at(ra.cell(a)))
+
+    for a, b in _points2(rows, cols, count=12):
+        a, b = jnp.float64(a), jnp.float64(b)
+        out = jax.jit(by_columns2)(a, b)
+        _close(out, np.array([interp2(rows, cols, v, float(a), float(b)) for v in vs]), 10.0 * max(np.max(np.abs(v)) for v in vs))
+        _close(jax.jit(by_columns1)(a), interp1(rows, y, float(a)), np.max(np.abs(y)))
+        for argnums in (0, 1):
+            np.testing.assert_allclose(jax.jacrev(by_columns2, argnums)(a, b), jax.jacrev(by_lookup2, argnums)(a, b), rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(jax.jacfwd(by_columns2, argnums)(a, b), jax.jacrev(by_lookup2, argnums)(a, b), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(jax.jacrev(by_columns1)(a), jax.jacrev(lambda x: t1(x))(a), rtol=1e-12, atol=1e-12)
+
+
 @pytest.mark.parametrize("bp", _grid_params(GRIDS))
 def test_cell_index_and_offset(bp):
     axis = Axis(bp, "x")

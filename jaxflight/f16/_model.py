@@ -21,7 +21,7 @@ from jaxflight import _tables
 from jaxflight import engine as _engine
 from jaxflight._tables import Table1D
 from jaxflight._fastmath import atan2, sincos
-from jaxflight._numerics import materialize, safe_arcsin, safe_arctan2, safe_divide, safe_norm
+from jaxflight._numerics import clamp, materialize, safe_arcsin, safe_arctan2, safe_divide, safe_norm
 from jaxflight._pytree import pytree_dataclass
 from jaxflight.f16._params import (
     AILERON_FULL,
@@ -224,11 +224,11 @@ def _loads(params: F16Params, state: State, surfaces, air: AirData):
     alpha, beta, vt = air.alpha, air.beta, air.airspeed
     ca = aero.cx.row_axis.cell(alpha)
     # tables sharing both axes are read in one lookup each
-    cx_t, cm_t = _tables.stack(aero.cx, aero.cm).at(ca, aero.cx.col_axis.cell(el)).T
-    cl_t, cn_t = _tables.stack(aero.cl, aero.cn).at(ca, aero.cl.col_axis.cell(beta)).T
-    dlda, dldr, dnda, dndr = _tables.stack(aero.dlda, aero.dldr, aero.dnda, aero.dndr).at(ca, aero.dlda.col_axis.cell(beta)).T
-    by_alpha = Table1D(jnp.concatenate([aero.cz.values[:, None], aero.damping.values], axis=1), aero.cz.axis).at(ca)
-    cz_t, cxq, cyr, cyp, czq, clr, clp, cmq, cnr, cnp = (by_alpha[i] for i in range(10))
+    cx_t, cm_t = _tables.stack(aero.cx, aero.cm).columns_at(ca, aero.cx.col_axis.cell(el))
+    cl_t, cn_t = _tables.stack(aero.cl, aero.cn).columns_at(ca, aero.cl.col_axis.cell(beta))
+    dlda, dldr, dnda, dndr = _tables.stack(aero.dlda, aero.dldr, aero.dnda, aero.dndr).columns_at(ca, aero.dlda.col_axis.cell(beta))
+    by_alpha = Table1D(jnp.concatenate([aero.cz.values[:, None], aero.damping.values], axis=1), aero.cz.axis)
+    cz_t, cxq, cyr, cyp, czq, clr, clp, cmq, cnr, cnp = by_alpha.columns_at(ca)
     dail = ail / AILERON_FULL
     drdr = rdr / RUDDER_FULL
     cq = safe_divide(params.chord * state.q, 2.0 * vt)
@@ -298,10 +298,14 @@ def _derivatives(params: F16Params, state: State, controls: Controls, wind: Wind
 
     act = params.actuators
     if act.enabled:
-        commands = jnp.stack([controls.elevator, controls.aileron, controls.rudder])
-        current = jnp.stack([state.elevator, state.aileron, state.rudder])
-        rates = jnp.clip(act.bandwidth * (jnp.clip(commands, -act.limits, act.limits) - current), -act.rate_limits, act.rate_limits)
-        el_dot, ail_dot, rdr_dot = rates[0], rates[1], rates[2]
+        # one surface at a time: a stacked (3,) form costs a slice and, in
+        # reverse mode, a pad per surface (separate XLA kernels at small batch)
+        el_dot, ail_dot, rdr_dot = (
+            clamp(act.bandwidth * (clamp(cmd, -act.limits[i], act.limits[i]) - now), -act.rate_limits[i], act.rate_limits[i])
+            for i, (cmd, now) in enumerate(
+                ((controls.elevator, state.elevator), (controls.aileron, state.aileron), (controls.rudder, state.rudder))
+            )
+        )
     else:
         el_dot = ail_dot = rdr_dot = jnp.zeros_like(state.elevator)
 

@@ -201,7 +201,7 @@ class _Air:
         )
         self.alpha_eff, self.beta_eff, self.dynamic_pressure, self.mach = alpha_eff, beta_eff, qbar, mach
         table = params.coefficients()
-        c_l, c_d, c_c = table.at(table.row_axis.cell(alpha_eff), table.col_axis.cell(beta_eff)).T
+        c_l, c_d, c_c = table.columns_at(table.row_axis.cell(alpha_eff), table.col_axis.cell(beta_eff))
         qs = qbar * params.wing_area
         self.lift, self.drag, self.side = qs * c_l, qs * c_d, qs * c_c  # Eqs. (19)-(21)
         # Eqs. (22)-(25): E2 = E1(alpha_eff, beta_eff)^T maps the air-relative
