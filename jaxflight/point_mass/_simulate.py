@@ -42,8 +42,10 @@ def simulate(
         dt: the RK4 step (s); default 0.01.
         wind: a :class:`~jaxflight.Wind` (default calm).
         save_every: keep every n-th state.
-        checkpoint: segment length for memory-bounded gradients
-            (see :func:`jaxflight.integrate.rollout`).
+        checkpoint: reverse-mode memory against time: ``"auto"`` (each
+            step rematerialised), an int (also recomputed segments of that
+            many saved states: bounded memory, one more forward pass) or
+            None (see :func:`jaxflight.integrate.rollout`).
         check_envelope: report leaving the envelope in the status
             (see :func:`~jaxflight.point_mass.envelope_status`).
 
