@@ -39,6 +39,11 @@ import numpy as np
 from jaxflight._pytree import pytree_dataclass, static
 
 
+def _lerp(lo: jnp.ndarray, hi: jnp.ndarray, f: jnp.ndarray) -> jnp.ndarray:
+    """``(1 - f) lo + f hi``: the one interpolation formula of every lookup."""
+    return (1.0 - f) * lo + f * hi
+
+
 @pytree_dataclass
 class Cell:
     """Where a value falls on an axis: the cell index and the offset in it.
@@ -142,7 +147,7 @@ class Table1D:
         """Value at a precomputed :class:`Cell` of this table's axis."""
         v = self.values
         f = c.offset.reshape(c.offset.shape + (1,) * (v.ndim - 1))
-        return (1.0 - f) * v[c.index] + f * v[c.index + 1]
+        return _lerp(v[c.index], v[c.index + 1], f)
 
     def columns_at(self, c: Cell) -> tuple[jnp.ndarray, ...]:
         """The trailing columns of :meth:`at`, one array each.
@@ -151,8 +156,8 @@ class Table1D:
         on its own, so the reverse pass has no slice of a stacked result to
         undo (one pad per column, each a separate kernel at small batch).
         """
-        lo, hi, f = self.values[c.index], self.values[c.index + 1], c.offset
-        return tuple((1.0 - f) * lo[..., k] + f * hi[..., k] for k in range(lo.shape[-1]))
+        lo, hi = self.values[c.index], self.values[c.index + 1]
+        return tuple(_lerp(lo[..., k], hi[..., k], c.offset) for k in range(lo.shape[-1]))
 
 
 @pytree_dataclass
@@ -191,9 +196,7 @@ class Table2D:
         i, j = ca.index, cb.index
         trailing = (1,) * (v.ndim - 2)
         fa, fb = ca.offset.reshape(ca.offset.shape + trailing), cb.offset.reshape(cb.offset.shape + trailing)
-        low = (1.0 - fb) * v[i, j] + fb * v[i, j + 1]
-        high = (1.0 - fb) * v[i + 1, j] + fb * v[i + 1, j + 1]
-        return (1.0 - fa) * low + fa * high
+        return _lerp(_lerp(v[i, j], v[i, j + 1], fb), _lerp(v[i + 1, j], v[i + 1, j + 1], fb), fa)
 
     def columns_at(self, ca: Cell, cb: Cell) -> tuple[jnp.ndarray, ...]:
         """The tables of a :func:`stack` at precomputed cells, one array each.
@@ -207,8 +210,7 @@ class Table2D:
         c00, c01, c10, c11 = v[i, j], v[i, j + 1], v[i + 1, j], v[i + 1, j + 1]
         fa, fb = ca.offset, cb.offset
         return tuple(
-            (1.0 - fa) * ((1.0 - fb) * c00[..., k] + fb * c01[..., k]) + fa * ((1.0 - fb) * c10[..., k] + fb * c11[..., k])
-            for k in range(c00.shape[-1])
+            _lerp(_lerp(c00[..., k], c01[..., k], fb), _lerp(c10[..., k], c11[..., k], fb), fa) for k in range(c00.shape[-1])
         )
 
 

@@ -98,9 +98,9 @@ def _segment_length(n_blocks: int, save_every: int, checkpoint: int | str | None
     if checkpoint == "auto":
         if save_every == 1:
             # every state is an output anyway: segments would not bound memory
-            # (one state per step either way), only add a forward pass. Measured
-            # on the F-16's 65-s gradient at batch 1, alternately in one process:
-            # see benchmarks/README.md
+            # (one state per step either way), only add a forward pass (F-16 65-s
+            # gradient at batch 1, alternately in one process: 6.0x -> 4.2x the
+            # forward in float32; README, "Performance")
             return None
         # about sqrt(n) steps per segment; a divisor of n if one is near, so
         # that no separate tail segment has to be compiled
