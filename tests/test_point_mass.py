@@ -92,8 +92,9 @@ def engine_thrust_levels(params, h, mach):
             for t in (e.idle, e.military, e.maximum)]  # fmt: skip
 
 
-def reference_rates(params, s, c, wind_ned):
-    """V', gamma', psi', x', y', h' and power' by Newton's law in the inertial frame."""
+def reference_rates(params, s, c, wind_ned, extra_lift=0.0):
+    """V', gamma', psi', x', y', h' and power' by Newton's law in the inertial frame (``extra_lift``:
+    N added to the tables' lift)."""
     m, g, area = float(params.mass), float(params.g), float(params.wing_area)
     ned_to_wind = rx(s["phi"]) @ ry(s["gamma"]) @ rz(s["psi"])
     ned_to_body = e1_paper(s["alpha"], s["beta"]).T @ ned_to_wind
@@ -106,6 +107,7 @@ def reference_rates(params, s, c, wind_ned):
     q_s = 0.5 * rho * airspeed**2 * area
     a_bp, b_bp, cl, cd, cc = table1_coefficients()
     lift, drag, side = (q_s * float(interp2(a_bp, b_bp, t, alpha_eff, beta_eff)) for t in (cl, cd, cc))
+    lift += extra_lift
     ned_to_air = e1_paper(alpha_eff, beta_eff) @ ned_to_body  # the air-relative wind axes
     aero = ned_to_air.T @ np.array([-drag, -side, -lift])
     idle, mil, top = engine_thrust_levels(params, s["h"], airspeed / sound)
@@ -128,7 +130,7 @@ def reference_rates(params, s, c, wind_ned):
         "V": v_dot, "gamma": gamma_dot, "psi": psi_dot, "x": vn, "y": ve, "h": -vd,
         "alpha": (c["alpha"] - s["alpha"]) / 0.4, "beta": (c["beta"] - s["beta"]) / 0.4, "phi": (c["phi"] - s["phi"]) / 0.45,
         "_throttle": min(max(throttle, 0.0), 1.0), "_thrust": thrust,
-        "_air": (airspeed, alpha_eff, beta_eff), "_forces": (lift, drag, side),
+        "_air": (airspeed, alpha_eff, beta_eff), "_forces": (lift, drag, side), "_q_s": q_s,
     }  # fmt: skip
 
 
@@ -201,6 +203,67 @@ def test_derivatives_follow_newtons_law(params, s, c, w):
 
 
 _derivatives_jit = jax.jit(pm.derivatives)
+
+
+def _wind_axes_pitch_rate(s, rates):
+    """The y component of the wind axes' angular velocity (rad/s), from the time derivative of the
+    NED-to-wind rotation (central differences along the rates): [w x] = -R' R^T."""
+    def rotation(k):
+        return rx(s["phi"] + k * rates["phi"]) @ ry(s["gamma"] + k * rates["gamma"]) @ rz(s["psi"] + k * rates["psi"])
+
+    h = 1e-6
+    skew = -(rotation(h) - rotation(-h)) / (2 * h) @ rotation(0.0).T
+    return skew[0, 2]
+
+
+def test_pitch_rate_lift_follows_the_wind_axes_rotation(params):
+    """With cl_q, the lift gains Q S cl_q chord q / (2 V_a), q = cos(beta) q_w + alpha' and q_w the
+    wind axes' pitch rate, which depends on that lift: here solved by fixed-point iteration of
+    Newton's law with q_w from the rotation matrices' derivative."""
+    cl_q = 25.0
+    with_q = params.replace(cl_q=jnp.asarray(cl_q))
+    chord = float(params.chord)
+    rng = np.random.default_rng(7)
+    for _ in range(6):
+        s = {"V": rng.uniform(150, 260), "gamma": rng.uniform(-0.3, 0.3), "psi": rng.uniform(-3, 3), "alpha": rng.uniform(-0.05, 0.2),
+             "beta": rng.uniform(-0.1, 0.1), "phi": rng.uniform(-1.1, 1.1), "h": rng.uniform(1000, 9000), "power": rng.uniform(10, 90)}
+        c = {"alpha": s["alpha"] + rng.uniform(-0.05, 0.05), "beta": s["beta"], "phi": s["phi"] + rng.uniform(-0.3, 0.3),
+             "thrust": 3e4}  # fmt: skip
+        w = rng.uniform(-20, 20, 3)
+        extra = 0.0
+        for _ in range(60):
+            want = reference_rates(params, s, c, w, extra_lift=extra)
+            q = math.cos(s["beta"]) * _wind_axes_pitch_rate(s, want) + want["alpha"]
+            extra = want["_q_s"] * cl_q * chord * q / (2 * want["_air"][0])
+        assert abs(extra) > 1e-3 * want["_forces"][0] or abs(q) < 1e-3  # the term is not vanishing here
+        state = pm.State(**{k: jnp.asarray(s.get(k, 0.0)) for k in ("V", "gamma", "psi", "x", "y", "h", "alpha", "beta", "phi", "power")})
+        command = pm.Command(**{k: jnp.asarray(v) for k, v in c.items()})
+        got = _derivatives_jit(with_q, state, command, Wind.constant(*w))
+        for name in ("V", "gamma", "psi", "alpha", "beta", "phi"):
+            np.testing.assert_allclose(getattr(got, name), want[name], rtol=1e-8, atol=1e-10, err_msg=name)
+        out = _outputs_jit(with_q, state, command, Wind.constant(*w))
+        np.testing.assert_allclose(out.L, want["_forces"][0], rtol=1e-9)
+
+
+def test_pitch_rate_lift_in_a_steady_turn(symmetric):
+    """A level turn at bank phi: the pitch rate is (g / V) sin(phi) tan(phi), so with cl_q the lift is
+    Q S (C_L(alpha) + cl_q chord q / (2 V)) and the trim alpha lower than without; both still make
+    L + T sin(alpha) = m g / cos(phi)."""
+    phi, v = math.radians(45.0), 200.0
+    with_q = symmetric.replace(cl_q=jnp.asarray(25.0))
+    plain, pitched = (pm.trim(p, v, 3000.0, bank=phi) for p in (symmetric, with_q))
+    assert int(plain.status) == Status.OK and int(pitched.status) == Status.OK
+    out = pm.outputs(with_q, pitched.state, pitched.command)
+    a_bp, b_bp, cl, _, _ = table1_coefficients()
+    rho, _ = sl_atmosphere(3000.0)
+    q_s = 0.5 * rho * v**2 * float(symmetric.wing_area)
+    q = float(symmetric.g) / v * math.sin(phi) * math.tan(phi)
+    alpha = float(pitched.state.alpha)
+    want = q_s * (float(interp2(a_bp, b_bp, cl, alpha, 0.0)) + 25.0 * float(symmetric.chord) * q / (2 * v))
+    np.testing.assert_allclose(out.L, want, rtol=1e-9)
+    weight = float(symmetric.mass) * float(symmetric.g)
+    np.testing.assert_allclose(out.L + float(out.thrust) * math.sin(alpha), weight / math.cos(phi), rtol=1e-9)
+    assert float(plain.state.alpha) - alpha > math.radians(0.05)
 _RIGID = f16.default_params(jnp.float64, actuators=False)
 
 

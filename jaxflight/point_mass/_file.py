@@ -2,11 +2,16 @@
 
 A JSON document::
 
-    {"format": "jaxflight.point_mass.calibration", "version": 1,
+    {"format": "jaxflight.point_mass.calibration", "version": 2,
      "sha256": <hex digest of the canonical JSON of "conditions">,
      "conditions": [{"altitude_m", "airspeed_m_s", "alpha_eff_rad": [...], "beta_eff_rad": [...],
                      "cl": [[...]], "cd": [[...]], "cc": [[...]],
-                     "tau_s": {"alpha", "beta", "phi"}, "provenance": {...}}, ...]}
+                     "tau_s": {"alpha", "beta", "phi"}, "cl_q": <number or null>,
+                     "provenance": {...}}, ...]}
+
+``cl_q`` (version 2) is the pitch-rate lift derivative (``Params.cl_q``;
+null: none), the same kind in every condition of a file. Version 1 files,
+which have no ``cl_q``, are still read (as null).
 
 Several conditions on a rectangular altitude x airspeed grid form a schedule
 that :func:`load_params` interpolates (bilinearly, clamped at the grid's
@@ -27,7 +32,8 @@ from pathlib import Path
 import numpy as np
 
 FORMAT = "jaxflight.point_mass.calibration"
-VERSION = 1
+VERSION = 2
+READS_VERSIONS = (1, 2)
 _FIELDS = ("altitude_m", "airspeed_m_s", "alpha_eff_rad", "beta_eff_rad", "cl", "cd", "cc", "tau_s", "provenance")
 
 
@@ -44,6 +50,7 @@ def condition_record(params, altitude: float, airspeed: float, provenance: dict)
         "beta_eff_rad": [float(b) for b in params.cl.col_axis.breakpoints],
         **{n: np.asarray(getattr(params, n).values, float).tolist() for n in ("cl", "cd", "cc")},
         "tau_s": {"alpha": float(params.tau_alpha), "beta": float(params.tau_beta), "phi": float(params.tau_phi)},
+        "cl_q": None if params.cl_q is None else float(params.cl_q),
         "provenance": provenance,
     }
 
@@ -75,16 +82,18 @@ def save_calibration(path, conditions: list[dict]) -> Path:
     return path
 
 
-def check_conditions(conditions, where: str) -> None:
-    """``ValueError`` naming the problem if the condition entries are not a usable schedule."""
+def check_conditions(conditions, where: str, version: int = VERSION) -> None:
+    """``ValueError`` naming the problem if the condition entries are not a usable schedule (of a
+    file of ``version``)."""
     if not isinstance(conditions, list) or not conditions:
         raise ValueError(f"{where}: 'conditions' must be a non-empty list of calibrated flight conditions")
-    axes = None
+    fields = _FIELDS if version == 1 else (*_FIELDS, "cl_q")
+    axes, has_cl_q = None, set()
     for i, c in enumerate(conditions):
         label = f"{where}: condition {i}"
         if not isinstance(c, dict):
             raise ValueError(f"{label} is not an object")
-        missing = [k for k in _FIELDS if k not in c]
+        missing = [k for k in fields if k not in c]
         if missing:
             raise ValueError(f"{label} lacks {missing}")
         try:
@@ -106,6 +115,12 @@ def check_conditions(conditions, where: str) -> None:
                 raise ValueError(f"{label}: tau_s.{k} must be a positive number of seconds, got {t!r}")
         if not (np.isfinite(h) and np.isfinite(v) and v > 0):
             raise ValueError(f"{label}: altitude_m and airspeed_m_s must be finite (airspeed positive)")
+        cl_q = c.get("cl_q")
+        if cl_q is not None and (isinstance(cl_q, bool) or not isinstance(cl_q, (int, float)) or not np.isfinite(cl_q)):
+            raise ValueError(f"{label}: cl_q must be a finite number (lift per unit chord q / (2 V_a)) or null, got {cl_q!r}")
+        has_cl_q.add(cl_q is not None)
+        if len(has_cl_q) > 1:
+            raise ValueError(f"{label}: cl_q must be given in every condition or in none")
         if axes is None:
             axes = (a, b)
         elif not (np.array_equal(axes[0], a) and np.array_equal(axes[1], b)):
@@ -141,9 +156,10 @@ def read_calibration(path) -> dict:
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
         raise ValueError(f"{path}: not a jaxflight calibration file (format tag {got!r}, expected {FORMAT!r})")
-    if doc.get("version") != VERSION:
-        raise ValueError(f"{path}: calibration file version {doc.get('version')!r}; this jaxflight reads version {VERSION}")
-    check_conditions(doc.get("conditions"), str(path))
+    if doc.get("version") not in READS_VERSIONS:
+        raise ValueError(f"{path}: calibration file version {doc.get('version')!r}; this jaxflight reads versions "
+                         f"{', '.join(map(str, READS_VERSIONS))}")  # fmt: skip
+    check_conditions(doc.get("conditions"), str(path), doc["version"])
     if doc.get("sha256") != _digest(doc["conditions"]):
         raise ValueError(f"{path}: the calibration data do not match their sha256 digest: the file is corrupt or was edited")
     return doc
@@ -175,7 +191,7 @@ def load_params(path, altitude: float | None = None, airspeed: float | None = No
         dtype: floating dtype (default JAX's default float).
 
     Returns:
-        ``point_mass.Params``: the calibrated C_L, C_D, C_C tables and time constants; mass,
+        ``point_mass.Params``: the calibrated C_L, C_D, C_C tables, time constants and cl_q; mass,
         wing area, g and engine as :func:`jaxflight.point_mass.default_params`.
 
     Raises:
@@ -212,8 +228,9 @@ def _params_from(doc: dict, where: str, altitude, airspeed, dtype, refuse_outsid
     bx = Axis(tuple(first["beta_eff_rad"]), "beta_eff")
     table = lambda n: Table2D(values=jnp.asarray(mix(lambda c: c[n]), dtype), row_axis=ax, col_axis=bx)  # noqa: E731
     tau = lambda k: jnp.asarray(mix(lambda c: c["tau_s"][k]), dtype)  # noqa: E731
+    cl_q = None if first.get("cl_q") is None else jnp.asarray(mix(lambda c: c["cl_q"]), dtype)
     return base.replace(cl=table("cl"), cd=table("cd"), cc=table("cc"), tau_alpha=tau("alpha"), tau_beta=tau("beta"),
-                        tau_phi=tau("phi")).check()  # fmt: skip
+                        tau_phi=tau("phi"), cl_q=cl_q).check()  # fmt: skip
 
 
 SHIPPED_CALIBRATION = "point_mass_calibration.json"

@@ -26,6 +26,14 @@ or space needs nothing more: the state is inertial.
 The thrust command is turned into the throttle setting whose steady thrust
 at the current altitude and Mach it is; the F100 engine's power lag then acts,
 exactly as in the rigid-body model.
+
+Beyond the paper, optionally (``Params.cl_q``, fitted by ``jaxflight
+calibrate``): lift of the pitch rate, Q S cl_q chord q / (2 V_a), with q the
+body's pitch rate as the point mass knows it (the wind axes' pitch rate,
+which depends on the lift itself and is solved for, plus alpha'). In a turn
+the rigid body gets lift from its pitch rate (CZ_q) and from the elevator
+that balances its pitch damping; a table over (alpha_eff, beta_eff) alone
+cannot tell that from lift due to alpha.
 """
 
 from __future__ import annotations
@@ -216,6 +224,27 @@ class _Air:
         col_z = (-sae, jnp.zeros_like(sae), cae)
         body = tuple(self.drag * u[i] + self.side * col_y[i] + self.lift * col_z[i] for i in range(3))
         self.drag_prime, self.side_prime, self.lift_prime = trig.body_to_wind(*body)
+        self._col_z = col_z
+
+    def add_pitch_rate_lift(self, params: Params, state: State, trig: _Trig, thrust, alpha_dot, inv_v) -> None:
+        """Add the optional lift of the pitch rate, Q S cl_q chord q / (2 V_a) (``Params.cl_q``).
+
+        q = cos(beta) q_w + alpha', with q_w the pitch rate of the wind axes
+        Phi_w, gamma' cos phi + psi' cos gamma sin phi = (T sin alpha + L') /
+        (m V) - g cos gamma cos phi / V (Eqs. 14-15; the side force drops out).
+        L' holds the increment itself; q_w being linear in it, it is solved
+        for exactly. What q leaves out: sin(beta) times the wind axes' roll
+        rate, small at the tables' sideslips.
+        """
+        m = params.mass
+        per_lift = trig.body_to_wind(*self._col_z)  # (D', C', L') of a unit lift
+        gain = self.dynamic_pressure * params.wing_area * params.cl_q * params.chord * (0.5 / self.airspeed)  # N per rad/s
+        q_w0 = (thrust * trig.sa + self.lift_prime) * (1.0 / m) * inv_v - params.g * trig.cg * trig.cf * inv_v
+        delta = gain * (trig.cb * q_w0 + alpha_dot) / (1.0 - gain * trig.cb * per_lift[2] * (1.0 / m) * inv_v)
+        self.lift = self.lift + delta
+        self.drag_prime, self.side_prime, self.lift_prime = (
+            f + delta * k for f, k in zip((self.drag_prime, self.side_prime, self.lift_prime), per_lift)
+        )
 
 
 def _check(params: Params, state: State, command: Command) -> None:
@@ -255,16 +284,19 @@ def _derivatives(params: Params, state: State, command: Command, wind: Wind, t):
     power_dot = _engine.power_rate(state.power, _engine.commanded_power(throttle))
 
     ca, sa, cb, sb, cf, sf, cg, sg = trig.ca, trig.sa, trig.cb, trig.sb, trig.cf, trig.sf, trig.cg, trig.sg
+    inv_m, inv_v = 1.0 / m, safe_divide(1.0, v)
+    alpha_dot = (command.alpha - state.alpha) * (1.0 / params.tau_alpha)  # (33)
+    if params.cl_q is not None:  # beyond the paper: lift of the pitch rate
+        air.add_pitch_rate_lift(params, state, trig, thrust, alpha_dot, inv_v)
     v_dot = (thrust * ca * cb - air.drag_prime) * (1.0 / m) - g * sg  # (13)
     lift_side = thrust * (cf * sa + sf * ca * sb) + air.lift_prime * cf + air.side_prime * sf
-    inv_m, inv_v = 1.0 / m, safe_divide(1.0, v)
     gamma_dot = (lift_side * inv_m - g * cg) * inv_v  # (14)
     turn = thrust * (sf * sa - cf * ca * sb) + air.lift_prime * sf - air.side_prime * cf
     psi_dot = turn * inv_m * safe_divide(inv_v, cg)  # (15)
     dstate = State(*materialize(
         v_dot, gamma_dot, psi_dot,
         v * cg * trig.cp, v * cg * trig.sp, v * sg,  # (16)-(18)
-        (command.alpha - state.alpha) * (1.0 / params.tau_alpha),  # (33)-(35)
+        alpha_dot,  # (33)-(35)
         (command.beta - state.beta) * (1.0 / params.tau_beta),
         (command.phi - state.phi) * (1.0 / params.tau_phi),
         power_dot,

@@ -46,6 +46,15 @@ class Params:
         g: gravitational acceleration (m/s^2).
         engine: the F100 thrust tables (N over altitude m, Mach), shared with
             the rigid-body model.
+        cl_q: optional pitch-rate lift derivative (dimensionless, per unit of
+            the nondimensional pitch rate chord q / (2 V_a)), beyond the
+            paper's model: lift coefficient C_L(alpha_eff, beta_eff) +
+            cl_q chord q / (2 V_a), q the body's pitch rate as the point
+            mass knows it (the pitch rate of the wind axes plus alpha',
+            see :mod:`jaxflight.point_mass`). ``None`` (the default and the
+            paper's model) leaves it out of the computation.
+        chord: mean aerodynamic chord (m), the rigid-body F-16's; used only
+            with ``cl_q``.
         atmosphere: static name, ``"stevens_lewis"`` or ``"isa1976"``.
     """
 
@@ -59,6 +68,8 @@ class Params:
     wing_area: jnp.ndarray
     g: jnp.ndarray
     engine: EngineParams
+    cl_q: jnp.ndarray | None = None
+    chord: jnp.ndarray | None = None
     atmosphere: str = static(default=atmosphere.STEVENS_LEWIS)
 
     def coefficients(self) -> Table2D:
@@ -96,6 +107,20 @@ class Params:
             value_np = concrete(getattr(self, name).values)
             if value_np is not None and not np.all(np.isfinite(value_np)):
                 raise ValueError(f"Params.{name}: table values must be finite")
+        if self.cl_q is not None:
+            if self.chord is None:
+                raise ValueError("Params.cl_q needs Params.chord (m), the chord that makes the pitch rate nondimensional")
+            if jnp.shape(self.cl_q) != ():
+                raise ValueError(f"Params.cl_q must be a scalar, got shape {jnp.shape(self.cl_q)}; batch params with jax.vmap")
+            value_np = concrete(self.cl_q)
+            if value_np is not None and not np.isfinite(value_np):
+                raise ValueError(f"Params.cl_q must be finite (lift per unit chord q / (2 V_a)), got {float(value_np)!r}")
+        if self.chord is not None:
+            if jnp.shape(self.chord) != ():
+                raise ValueError(f"Params.chord must be a scalar, got shape {jnp.shape(self.chord)}")
+            value_np = concrete(self.chord)
+            if value_np is not None and not (np.isfinite(value_np) and value_np > 0):
+                raise ValueError(f"Params.chord must be a positive, finite length (m), got {float(value_np)!r}")
         return self
 
 
@@ -128,7 +153,8 @@ def paper_table1() -> dict[str, np.ndarray]:
 
 def default_params(dtype=None, *, atmosphere_model: str = atmosphere.STEVENS_LEWIS) -> Params:
     """The paper's point-mass F-16: Table 1 converted to C_L, C_D, C_C, its
-    time constants, and the rigid-body F-16's mass, wing area, g and engine.
+    time constants, and the rigid-body F-16's mass, wing area, g, engine and
+    chord; no pitch-rate lift (``cl_q`` None), as in the paper.
 
     Args:
         dtype: floating dtype of every array (default: JAX's default float).
@@ -149,6 +175,6 @@ def default_params(dtype=None, *, atmosphere_model: str = atmosphere.STEVENS_LEW
         cl=cl, cd=cd, cc=cc,
         tau_alpha=jnp.asarray(tau["tau_alpha"], dtype), tau_beta=jnp.asarray(tau["tau_beta"], dtype),
         tau_phi=jnp.asarray(tau["tau_phi"], dtype),
-        mass=rigid.mass, wing_area=rigid.wing_area, g=rigid.g, engine=rigid.engine,
+        mass=rigid.mass, wing_area=rigid.wing_area, g=rigid.g, engine=rigid.engine, chord=rigid.chord,
         atmosphere=atmosphere.check_model(atmosphere_model),
     ).check()  # fmt: skip
