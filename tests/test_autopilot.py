@@ -8,6 +8,7 @@ control laws.
 from __future__ import annotations
 
 import json
+import math
 
 import jax
 import jax.numpy as jnp
@@ -85,6 +86,20 @@ def test_bank_step_keeps_sideslip_small_and_sideslip_step_keeps_bank_small(rb_st
     # the canceling term and washout: cross-coupling under 15 % of the other channel's own step
     assert np.max(np.abs(rb_steps["phi"].path.beta)) < 0.15 * STEPS["beta"]
     assert np.max(np.abs(rb_steps["beta"].path.phi)) < 0.15 * STEPS["phi"]
+
+
+def test_rigid_body_holds_its_bank_in_a_turn(rb):
+    """Maneuver 1's first turn (alpha 2.5 deg, bank -45 deg from 1 s): the bank settles on its command.
+    The bank integral's reference term keeps the roll-in from winding up the slow integrator, which
+    otherwise held the bank 0.3 deg beyond the command for the whole turn."""
+    params, trim = rb
+    phi_c = math.radians(-45.0)
+    s = schedule(20.0, DT, alpha=math.radians(2.5), beta=0.0, phi=[(0.0, 0.0), (1.0, phi_c)], speed=200.0)
+    r = fly_rigid_body(params, default_gains(), trim.state, s, dt=DT, save_every=10)
+    assert int(r.status) == 0
+    late = np.asarray(r.time) >= 8.0
+    error = np.degrees(np.asarray(r.path.phi)[late] - phi_c)
+    assert np.max(np.abs(error)) < 0.15, error
 
 
 def test_rigid_body_at_trim_stays_at_trim(rb_steps):

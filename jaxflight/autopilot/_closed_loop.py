@@ -41,6 +41,14 @@ from jaxflight.f16._simulate import _flight_path_at as _f16_flight_path_at
 from jaxflight.wind import Wind, check_wind
 
 
+BANK_REFERENCE_TAU = 0.45
+"""s: the bank response the rigid body's bank loop is tuned to follow (the paper's tau_phi). Its
+integral term acts on int (phi_c - phi) dt - BANK_REFERENCE_TAU phi: while the bank follows a
+command step as that first-order lag, the two parts cancel, so the slow integrator (k_phi_i) is
+not wound up by the roll-in and only removes a lasting error (in a turn: 0.3 deg at 45 deg of bank
+without it, unwound over about a minute)."""
+
+
 @pytree_dataclass
 class AutopilotState:
     """The autopilot's integrators and filters (SI).
@@ -124,14 +132,16 @@ def zero_autopilot_state(dtype) -> AutopilotState:
     return AutopilotState(z, z, z, z, z, z, z)
 
 
-def rigid_body_autopilot_state(gains: Gains, controls) -> AutopilotState:
+def rigid_body_autopilot_state(gains: Gains, controls, bank=0.0) -> AutopilotState:
     """Integrator values that make the inner loops start at ``controls``
-    (``f16.Controls``, e.g. a trim's) with zero errors and rates."""
+    (``f16.Controls``, e.g. a trim's) with zero errors and rates, at the
+    path bank angle ``bank`` (rad; the bank integral's reference term,
+    :data:`BANK_REFERENCE_TAU`)."""
     dtype = jnp.result_type(controls.elevator)
     z = zero_autopilot_state(dtype)
     return z.replace(
         alpha_int=-controls.elevator / gains.k_alpha_i,
-        phi_int=-controls.aileron / gains.k_phi_i,
+        phi_int=-controls.aileron / gains.k_phi_i + BANK_REFERENCE_TAU * jnp.asarray(bank, dtype),
         beta_int=(controls.rudder - gains.k_ari * controls.aileron) / gains.k_beta_i,
     )
 
@@ -187,7 +197,7 @@ def _rigid_body_loop(params, gains: Gains, cl: ClosedLoopState, s: Schedule, win
     e_a, e_f, e_b = alpha_c - alpha, phi_c - phi, beta_c - beta
     r_wo = x.r - ap.yaw_filter
     elevator = -(gains.k_alpha * e_a + gains.k_alpha_i * ap.alpha_int) + gains.k_q * x.q
-    aileron = -(gains.k_phi * e_f + gains.k_phi_i * ap.phi_int) + gains.k_p * x.p
+    aileron = -(gains.k_phi * e_f + gains.k_phi_i * (ap.phi_int - BANK_REFERENCE_TAU * phi)) + gains.k_p * x.p
     rudder = gains.k_beta * e_b + gains.k_beta_i * ap.beta_int + gains.k_r * r_wo + gains.k_ari * aileron
     dx, (rot, air, _, force, _, _) = _f16._derivatives(
         params, x, _f16.Controls(jnp.zeros_like(elevator), elevator, aileron, rudder), wind, t
@@ -313,7 +323,8 @@ def fly_rigid_body(
     gains, schedule, wind, dt = _prepare(gains, schedule, wind, dt, dtype)
     _f16._check(params, initial, f16.Controls(*(jnp.zeros((), dtype),) * 4))
     if autopilot is None:
-        autopilot = rigid_body_autopilot_state(gains, f16.Controls(initial.power * 0.0, initial.elevator, initial.aileron, initial.rudder))
+        controls = f16.Controls(initial.power * 0.0, initial.elevator, initial.aileron, initial.rudder)
+        autopilot = rigid_body_autopilot_state(gains, controls, _rigid_body_angles(initial)[5])
     return _run(params, gains, ClosedLoopState(initial, autopilot), schedule, wind, _offset(offset, dtype), model="rigid_body", dt=dt,
                 save_every=save_every, checkpoint=checkpoint, check_envelope=check_envelope)  # fmt: skip
 

@@ -236,7 +236,7 @@ def fly_rigid_body_task(settings: tuple, sample: Sample, timing: Timing) -> Flig
     speed, _, _, alpha, beta, phi = _rigid_body_angles(initial)
     thrust = f16.outputs(params, trim.state, trim.controls).thrust
     values = dict(alpha=alpha, beta=beta, phi=phi, speed=speed, thrust=thrust, altitude=altitude)
-    ap = _autopilot_start(gains, rigid_body_autopilot_state(gains, trim.controls), settings, phi)
+    ap = _autopilot_start(gains, rigid_body_autopilot_state(gains, trim.controls, phi), settings, phi)
 
     def at(s, c, t):
         controls = f16.Controls(c.throttle, c.elevator, c.aileron, c.rudder)
