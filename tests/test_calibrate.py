@@ -4,6 +4,7 @@ time-constant fit, the loss's gradient against finite differences, checkpoint an
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -52,6 +53,37 @@ def test_wind_tunnel_guess_is_the_rigid_body_static_force_in_wind_axes():
                                    rtol=1e-10, atol=1e-12)  # fmt: skip
 
 
+def test_pitch_rate_lift_guess_is_the_rigid_body_lift_per_pitch_rate_at_moment_balance():
+    """cl_q of the guess: the F-16's lift coefficient (f16.outputs, rotated into wind axes) per unit
+    chord q / (2 V) with the elevator moved so that the pitching moment stays at its q = 0 value,
+    by central differences in q, the elevator found here by Newton steps on the moment."""
+    rb = f16.default_params(jnp.float64)
+    trim = f16.trim(rb, V, H)
+    x0 = trim.state
+
+    @jax.jit
+    def lift_and_moment(q, elevator):
+        x = x0.replace(q=q, p=jnp.zeros(()), r=jnp.zeros(()), elevator=elevator)
+        out = f16.outputs(rb, x, f16.Controls(trim.controls.throttle, elevator, trim.controls.aileron, trim.controls.rudder))
+        lift = -(body_to_wind(out.alpha, out.beta) @ out.force_body)[2] / (out.dynamic_pressure * rb.wing_area)
+        return lift, out.moment_body[1], out.airspeed
+
+    dm_de = jax.jit(jax.grad(lambda q, e: lift_and_moment(q, e)[1], argnums=1))
+    e0 = x0.elevator
+    _, m0, vt = lift_and_moment(jnp.zeros(()), e0)
+    dq = 0.002  # rad/s
+    lifts = []
+    for q in (dq, -dq):
+        e = e0
+        for _ in range(4):
+            e = e - (lift_and_moment(jnp.asarray(q), e)[1] - m0) / dm_de(jnp.asarray(q), e)
+        lifts.append(float(lift_and_moment(jnp.asarray(q), e)[0]))
+    want = (lifts[0] - lifts[1]) / (2 * float(rb.chord) * dq / (2 * float(vt)))
+    alpha = float(f16.air_data(rb, x0).alpha)
+    assert _data.pitch_rate_lift(rb, alpha, float(e0)) == pytest.approx(want, rel=1e-6)
+    assert 15.0 < want < 35.0  # CZ_q about -30 per rad, less the elevator's share
+
+
 def test_fit_lag_recovers_a_first_order_time_constant():
     t = np.arange(0, 6.0, 0.01)
     for tau in (0.23, 0.4, 0.81):
@@ -89,7 +121,7 @@ def tiny_data():
 def test_calibration_loss_gradient_matches_central_differences(tiny_data):
     options = _fit.FitOptions(**TINY)
     w = _fit.windows(tiny_data, options)
-    base = pm.default_params(jnp.float64)
+    base = pm.default_params(jnp.float64).replace(cl_q=jnp.asarray(25.0))
     scales = jax.tree.map(jnp.asarray, {"V": 0.1, "gamma": 1e-3, "psi": 1e-3, "x": 0.3, "y": 0.3, "h": 0.3})
     rng = np.random.default_rng(0)
     theta = jax.tree.map(lambda a: jnp.asarray(1e-3 * rng.standard_normal(a.shape)), _fit.initial_theta((7, 7)))
@@ -100,12 +132,13 @@ def test_calibration_loss_gradient_matches_central_differences(tiny_data):
     eps = 1e-6
     # table values at and between breakpoints, the per-row corrections and the time constants
     for name, index in [("cl", (3, 3)), ("cl", (4, 3)), ("cd", (3, 4)), ("cc", (3, 5)), ("col_cl", (3,)), ("col_cc", (2,)),
-                        ("log_tau", (0,)), ("log_tau", (1,)), ("log_tau", (2,))]:  # fmt: skip
+                        ("log_tau", (0,)), ("log_tau", (1,)), ("log_tau", (2,)), ("cl_q", ())]:  # fmt: skip
         plus = {**theta, name: theta[name].at[index].add(eps)}
         minus = {**theta, name: theta[name].at[index].add(-eps)}
         fd = (loss(plus) - loss(minus)) / (2 * eps)
         assert float(grad[name][index]) == pytest.approx(fd, rel=1e-5, abs=1e-7), (name, index)
     assert abs(float(grad["log_tau"][0])) > 1e-3  # the time constants are not invisible to the loss
+    assert abs(float(grad["cl_q"])) > 1e-3  # nor the pitch-rate lift
 
 
 def test_time_constants_stay_positive_and_options_are_checked():
@@ -194,6 +227,9 @@ def test_calibration_file_round_trip(tmp_path):
         np.testing.assert_array_equal(getattr(q, name).values, getattr(p, name).values)
         assert getattr(q, name).row_axis == getattr(p, name).row_axis
     assert float(q.tau_beta) == 0.37
+    assert q.cl_q is None  # none written, none read
+    path = _file.save_calibration(tmp_path / "cal_q.json", [_record(p.replace(cl_q=jnp.asarray(21.5)))])
+    assert float(pm.load_params(path).cl_q) == 21.5
 
 
 SHIPPED_ALTITUDES = (1000.0, 3000.0, 5000.0, 7000.0, 9000.0)  # m
@@ -256,12 +292,14 @@ def test_schedule_interpolates_bilinearly_between_conditions(tmp_path):
         for v in (150.0, 250.0):
             # each condition's tables are Table 1 plus a known offset, its tau_phi a known value
             off = 0.001 * h / 1000 + 0.01 * v / 100
-            recs.append(_record(base.replace(cl=base.cl.replace(values=base.cl.values + off), tau_phi=jnp.asarray(off)), h, v))
+            recs.append(_record(base.replace(cl=base.cl.replace(values=base.cl.values + off), tau_phi=jnp.asarray(off),
+                                             cl_q=jnp.asarray(1000.0 * off)), h, v))  # fmt: skip
     path = _file.save_calibration(tmp_path / "grid.json", recs)
     q = pm.load_params(path, altitude=2000.0, airspeed=225.0)
     expect = 0.001 * 2.0 + 0.01 * 2.25  # the offsets are linear in h and V, so bilinear interpolation is exact
     np.testing.assert_allclose(q.cl.values - base.cl.values, expect, atol=1e-15)
     assert float(q.tau_phi) == pytest.approx(expect, rel=1e-12)
+    assert float(q.cl_q) == pytest.approx(1000.0 * expect, rel=1e-12)
     clamped = pm.load_params(path, altitude=9000.0, airspeed=100.0)
     assert float(clamped.tau_phi) == pytest.approx(0.001 * 5 + 0.01 * 1.5, rel=1e-12)
     with pytest.raises(ValueError, match="give altitude"):
@@ -290,6 +328,14 @@ def test_corrupt_or_foreign_calibration_files_are_refused(tmp_path):
     nan = json.loads(text)
     nan["conditions"][0]["cc"][2][2] = math.nan
     cases["nan"] = (json.dumps(nan), "non-finite")
+    bad_cl_q = json.loads(text)
+    bad_cl_q["conditions"][0]["cl_q"] = "25"
+    cases["cl_q"] = (json.dumps(bad_cl_q), "cl_q must be a finite number")
+    no_cl_q = json.loads(text)
+    del no_cl_q["conditions"][0]["cl_q"]
+    cases["no cl_q"] = (json.dumps(no_cl_q), r"lacks \['cl_q'\]")  # version 2 files must say, null for none
+    two = [_record(pm.default_params(jnp.float64), 1000.0), _record(pm.default_params(jnp.float64).replace(cl_q=jnp.asarray(20.0)), 2000.0)]
+    cases["mixed cl_q"] = (json.dumps({**doc, "conditions": two}), "in every condition or in none")
     for label, (content, message) in cases.items():
         f = tmp_path / f"{label}.json"
         f.write_text(content)
@@ -297,6 +343,18 @@ def test_corrupt_or_foreign_calibration_files_are_refused(tmp_path):
             pm.load_params(f)
     with pytest.raises(ValueError, match="no such calibration file"):
         pm.load_params(tmp_path / "missing.json")
+
+
+def test_version_1_files_still_load_without_pitch_rate_lift(tmp_path):
+    """Files written before cl_q (version 1) are read, with no pitch-rate lift."""
+    rec = _record(pm.default_params(jnp.float64).replace(tau_beta=jnp.asarray(0.37)))
+    del rec["cl_q"]
+    conditions = [rec]
+    digest = hashlib.sha256(json.dumps(conditions, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+    path = tmp_path / "v1.json"
+    path.write_text(json.dumps({"format": _file.FORMAT, "version": 1, "sha256": digest, "conditions": conditions}))
+    q = pm.load_params(path)
+    assert q.cl_q is None and float(q.tau_beta) == pytest.approx(0.37)
 
 
 def test_cli_refuses_a_missing_output_folder(tmp_path, capsys):

@@ -24,6 +24,8 @@ from jaxflight.calibrate._data import (
     TrainingData,
     design,
     fit_lag,
+    pitch_rate_lift,
+    rigid_body_cl_q,
     static_coefficients,
     step_taus,
     training_data,
@@ -36,6 +38,7 @@ from jaxflight.calibrate._validate import HELD_OUT, PAPER_MAX_HORIZONTAL_M, vali
 __all__ = [
     "CHANNELS", "Calibration", "FORMAT", "FitOptions", "HELD_OUT", "Member", "PAPER_MAX_HORIZONTAL_M", "TrainingData",
     "VERSION", "Windows", "apply", "calibrate_condition", "calibration_loss", "condition_record", "design", "fit_lag",
-    "initial_theta", "load_params", "loss_terms", "read_calibration", "save_calibration", "static_coefficients",
+    "initial_theta", "load_params", "loss_terms", "pitch_rate_lift", "read_calibration", "rigid_body_cl_q", "save_calibration",
+    "static_coefficients",
     "step_taus", "training_data", "validate", "wind_tunnel_params", "windows",
 ]  # fmt: skip

@@ -165,6 +165,16 @@ def write_report(folder: Path, results: list, validation: dict | None, calibrati
         md += ["", "| time constant | paper | rigid-body step response (initial) | calibrated | calibrated - paper |", "|---|---|---|---|---|"]
         for k in ("alpha", "beta", "phi"):
             md.append(f"| tau_{k} (s) | {PAPER_TAU_S[k]:.3f} | {c.step_taus[k]:.3f} | {taus[k]:.3f} | {taus[k] - PAPER_TAU_S[k]:+.3f} |")
+        cl_q = None if c.params.cl_q is None else float(c.params.cl_q)
+        rb_cl_q = None
+        if cl_q is not None:
+            from jaxflight.calibrate._data import rigid_body_cl_q
+
+            rb_cl_q = rigid_body_cl_q(c.altitude, c.airspeed)
+            md += ["", f"Pitch-rate lift derivative cl_q (beyond the paper, which has none; lift per unit chord q / (2 V_a)): "
+                   f"initial guess {float(c.initial.cl_q):.2f} (static coefficients have no rates), calibrated {cl_q:.2f}; "
+                   f"the rigid body's own, from its damping and elevator derivatives (CL_q with the elevator that "
+                   f"balances its pitch damping), {rb_cl_q:.2f}."]  # fmt: skip
         for name, label in (("cl", "C_L"), ("cd", "C_D"), ("cc", "C_C")):
             cal_v = np.asarray(getattr(c.params, name).values)
             ref = np.asarray(getattr(table1, name).values)
@@ -185,7 +195,10 @@ def write_report(folder: Path, results: list, validation: dict | None, calibrati
                "inner loops, which are not first-order: the fitted tau_beta and tau_phi also absorb the overshoot and the "
                "beta-phi coupling of the rigid body's responses, so they need not equal its 63 % step times."]  # fmt: skip
         doc["conditions"].append({"altitude_m": c.altitude, "airspeed_m_s": c.airspeed, "loss": {k: c.loss[k]["fit"] for k in c.loss},
-                                  "tau_s": taus, "step_response_tau_s": c.step_taus, "seconds": c.seconds})  # fmt: skip
+                                  "tau_s": taus, "step_response_tau_s": c.step_taus, "cl_q": cl_q,
+                                  "cl_q_initial": None if c.initial.cl_q is None else float(c.initial.cl_q),
+                                  "cl_q_rigid_body": rb_cl_q,
+                                  "seconds": c.seconds})  # fmt: skip
     paper = next((c for c in results if (c.altitude, c.airspeed) == PAPER_CONDITION), None)
     if paper is not None:
         doc["tau_s"] = {k: float(getattr(paper.params, f"tau_{k}")) for k in ("alpha", "beta", "phi")}

@@ -7,6 +7,8 @@ C_X, C_Y, C_Z (no rates, aileron and rudder neutral, the elevator at its
 trim deflection for the flight condition) at every (alpha, beta) breakpoint,
 rotated to C_L, C_D, C_C by Eqs. (36)-(38); and tau_alpha, tau_beta, tau_phi
 fitted to the rigid body's closed-loop step responses (:func:`step_taus`).
+Beyond the paper the point-mass model has a pitch-rate lift derivative
+(``point_mass.Params.cl_q``); being a rate term, its static guess is 0.
 
 The training data (:func:`training_data`) are closed-loop rigid-body rollouts
 under a designed set of commands (:func:`design`): coordinated turns at
@@ -218,26 +220,56 @@ def static_coefficients(rb_params, elevator: float, altitude: float, airspeed: f
     return c[:, 0].reshape(shape), c[:, 1].reshape(shape), c[:, 2].reshape(shape)
 
 
-def tables_params(cl, cd, cc, alpha_bp, beta_bp, taus: dict[str, float]) -> pm.Params:
-    """Point-mass params (float64) with these C_L, C_D, C_C arrays over the breakpoints (rad) and
-    time constants (s, keys alpha, beta, phi); everything else from :func:`point_mass.default_params`."""
+def tables_params(cl, cd, cc, alpha_bp, beta_bp, taus: dict[str, float], cl_q: float | None = None) -> pm.Params:
+    """Point-mass params (float64) with these C_L, C_D, C_C arrays over the breakpoints (rad),
+    time constants (s, keys alpha, beta, phi) and pitch-rate lift derivative ``cl_q`` (None: none);
+    everything else from :func:`point_mass.default_params`."""
     base = pm.default_params(jnp.float64)
     ax, bx = Axis(tuple(float(a) for a in alpha_bp), "alpha_eff"), Axis(tuple(float(b) for b in beta_bp), "beta_eff")
     table = lambda v: Table2D(values=jnp.asarray(v, jnp.float64), row_axis=ax, col_axis=bx)  # noqa: E731
     return base.replace(
         cl=table(cl), cd=table(cd), cc=table(cc), tau_alpha=jnp.asarray(taus["alpha"], jnp.float64),
         tau_beta=jnp.asarray(taus["beta"], jnp.float64), tau_phi=jnp.asarray(taus["phi"], jnp.float64),
+        cl_q=None if cl_q is None else jnp.asarray(cl_q, jnp.float64),
     ).check()  # fmt: skip
+
+
+def pitch_rate_lift(rb_params, alpha: float, elevator: float) -> float:
+    """The rigid body's lift per unit nondimensional pitch rate chord q / (2 V) at ``alpha`` and
+    ``elevator`` (rad), with the elevator moved to balance the pitch-damping moment:
+    CL_q - CL_de Cm_q / Cm_de, from its damping derivatives (CX_q, CZ_q, Cm_q) and the
+    elevator derivatives of its C_X, C_Z and C_m (lift = C_X sin alpha - C_Z cos alpha)."""
+    from jaxflight.f16._model import ELEVATOR_CZ_FULL
+    from jaxflight.f16._params import DAMPING_NAMES
+
+    aero = rb_params.aero
+    a, e = jnp.asarray(alpha, jnp.float64), jnp.asarray(elevator, jnp.float64)
+    damping = dict(zip(DAMPING_NAMES, np.asarray(aero.damping(a))))
+    sa, ca = math.sin(alpha), math.cos(alpha)
+    cl_q = damping["CXq"] * sa - damping["CZq"] * ca
+    cm_de = float(jax.grad(lambda x: aero.cm(a, x))(e))
+    cl_de = float(jax.grad(lambda x: aero.cx(a, x))(e)) * sa - float(aero.cz_elevator) / ELEVATOR_CZ_FULL * ca
+    return float(cl_q - cl_de * damping["Cmq"] / cm_de)
+
+
+def rigid_body_cl_q(altitude: float, airspeed: float) -> float:
+    """:func:`pitch_rate_lift` of the F-16 at its level trim at ``altitude`` (m), ``airspeed`` (m/s)."""
+    rb_params = f16.default_params(jnp.float64)
+    trim = rigid_body_trim(altitude, airspeed, rb_params)
+    return pitch_rate_lift(rb_params, float(f16.air_data(rb_params, trim.state).alpha), float(trim.state.elevator))
 
 
 def wind_tunnel_params(altitude: float, airspeed: float, taus: dict[str, float]) -> pm.Params:
     """The paper's step 1: the F-16's static coefficients at its trim elevator for the condition
     (m, m/s), over Table 1's alpha and beta breakpoints, rotated to C_L, C_D, C_C (Eqs. 36-38), with
-    the time constants ``taus`` (s; from :func:`step_taus`)."""
+    the time constants ``taus`` (s; from :func:`step_taus`) and, beyond the paper, a pitch-rate
+    lift derivative ``cl_q`` of 0: static coefficients have no rates, so the fit finds it from the
+    trajectories (:func:`pitch_rate_lift` gives the rigid body's own, to compare with)."""
     rb_params = f16.default_params(jnp.float64)
     trim = rigid_body_trim(altitude, airspeed, rb_params)
     table = pm.paper_table1()
     a, b = np.meshgrid(table["alpha"], table["beta"], indexing="ij")
-    cx, cy, cz = static_coefficients(rb_params, float(trim.state.elevator), altitude, airspeed, a, b)
+    elevator = float(trim.state.elevator)
+    cx, cy, cz = static_coefficients(rb_params, elevator, altitude, airspeed, a, b)
     cl, cd, cc = pm.body_to_wind_coefficients(cx, cy, cz, a, b)
-    return tables_params(cl, cd, cc, table["alpha"], table["beta"], taus)
+    return tables_params(cl, cd, cc, table["alpha"], table["beta"], taus, cl_q=0.0)

@@ -18,7 +18,9 @@ shape is kept where the data do not reach) and the time constants are
 exp(log tau) (always positive). Stages as the paper's: (1) coordinated
 windows only, the time constants and a correction of the beta = 0 column (the
 same alpha-wise correction applied across beta, keeping the wind-tunnel beta
-shape); (2) every window, every table value and the time constants.
+shape); (2) every window, every table value and the time constants. Both
+stages also fit the pitch-rate lift derivative cl_q (beyond the paper; see
+``point_mass.Params.cl_q``), where the initial guess has one.
 Optimised with optax Adam, float64, deterministic.
 """
 
@@ -43,6 +45,9 @@ TABLE_STEP = 1.0
 """Table corrections are the parameters themselves (dimensionless coefficients)."""
 TAU_STEP = 10.0
 """log tau = log tau_0 + TAU_STEP * parameter: the time constants move about as fast as the tables under Adam."""
+CL_Q_STEP = 200.0
+"""cl_q = cl_q_0 + CL_Q_STEP * parameter: the pitch-rate lift derivative (about 25 for the F-16)
+moves by up to 0.4 per Adam step, so stage 1 takes it there from the static guess's 0."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -160,23 +165,25 @@ def _second_differences(c):
 
 
 STAGE_MASKS = {
-    1: {"col_cl": 1.0, "col_cd": 1.0, "col_cc": 1.0, "cl": 0.0, "cd": 0.0, "cc": 0.0, "log_tau": 1.0},
-    2: {"col_cl": 0.0, "col_cd": 0.0, "col_cc": 0.0, "cl": 1.0, "cd": 1.0, "cc": 1.0, "log_tau": 1.0},
+    1: {"col_cl": 1.0, "col_cd": 1.0, "col_cc": 1.0, "cl": 0.0, "cd": 0.0, "cc": 0.0, "log_tau": 1.0, "cl_q": 1.0},
+    2: {"col_cl": 0.0, "col_cd": 0.0, "col_cc": 0.0, "cl": 1.0, "cd": 1.0, "cc": 1.0, "log_tau": 1.0, "cl_q": 1.0},
 }
 """Which parameters each stage moves (1 free, 0 held)."""
 
 
 def initial_theta(shape: tuple[int, int]) -> dict:
-    """Zero parameters: per-row (``col_*``, stage 1) and per-value (stage 2) table corrections and log time constants."""
+    """Zero parameters: per-row (``col_*``, stage 1) and per-value (stage 2) table corrections, log
+    time constants and the pitch-rate lift correction."""
     z = jnp.zeros(shape, jnp.float64)
     return {"col_cl": z[:, 0], "col_cd": z[:, 0], "col_cc": z[:, 0], "cl": z, "cd": z, "cc": z,
-            "log_tau": jnp.zeros(3, jnp.float64)}  # fmt: skip
+            "log_tau": jnp.zeros(3, jnp.float64), "cl_q": jnp.zeros((), jnp.float64)}  # fmt: skip
 
 
 def apply(theta: dict, base: pm.Params) -> pm.Params:
     """``base`` (the initial guess) with the corrections ``theta``: each table plus its per-row
     correction (the same across beta) plus its per-value correction, each time constant times
-    exp(TAU_STEP * log_tau)."""
+    exp(TAU_STEP * log_tau), the pitch-rate lift derivative plus CL_Q_STEP * cl_q (where ``base``
+    has one)."""
 
     def corrected(table, name):
         return table.replace(values=table.values + TABLE_STEP * (theta["col_" + name][:, None] + theta[name]))
@@ -185,6 +192,7 @@ def apply(theta: dict, base: pm.Params) -> pm.Params:
     return base.replace(
         cl=corrected(base.cl, "cl"), cd=corrected(base.cd, "cd"), cc=corrected(base.cc, "cc"),
         tau_alpha=base.tau_alpha * tau[0], tau_beta=base.tau_beta * tau[1], tau_phi=base.tau_phi * tau[2],
+        cl_q=None if base.cl_q is None else base.cl_q + CL_Q_STEP * theta["cl_q"],
     )  # fmt: skip
 
 

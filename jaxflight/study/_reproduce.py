@@ -195,9 +195,10 @@ def _tables_description(s: ex.Setup) -> str:
     tau = ", ".join(f"{float(getattr(s.pm_params, f'tau_{k}')):.3g}" for k in ("alpha", "beta", "phi"))
     if s.tables == "paper":
         return f"the paper's Table 1 converted to C_L, C_D, C_C, tau = {tau} s (uncalibrated)"
+    cl_q = "" if s.pm_params.cl_q is None else f" and the pitch-rate lift derivative cl_q = {float(s.pm_params.cl_q):.3g} (beyond the paper)"
     return (f"the shipped calibration at 3000 m, 200 m/s (a node of the schedule `jaxflight/data/point_mass_calibration.json`: "
-            f"C_L, C_D, C_C and tau = {tau} s fitted by `jaxflight calibrate` to rigid-body rollouts of coordinated turns, alpha and sideslip steps and "
-            "flat turns; maneuvers 1-3 were not used in the fit); `--tables paper` flies Table 1 as printed")  # fmt: skip
+            f"C_L, C_D, C_C, tau = {tau} s{cl_q} fitted by `jaxflight calibrate` to rigid-body rollouts of coordinated turns, alpha "
+            "and sideslip steps and flat turns; maneuvers 1-3 were not used in the fit); `--tables paper` flies Table 1 as printed")  # fmt: skip
 
 
 _CALIBRATED_NOTES = [
