@@ -32,6 +32,7 @@ DT = 0.01
 STEP_AT = 1.0
 STEPS = {"alpha": 0.0873, "phi": 1.0472, "beta": 0.1309}  # the paper's step commands, rad
 TAU = {"alpha": 0.4, "beta": 0.4, "phi": 0.45}  # the point-mass model's lags, s
+TURN_ALPHA, TURN_BANK = math.radians(2.5), math.radians(-45.0)  # maneuver 1's first turn
 PM_DURATION = 4.0  # s: the short point-mass rollouts share one length (one compilation)
 
 
@@ -49,7 +50,8 @@ def pmodel():
 
 @pytest.fixture(scope="module")
 def rb_steps(rb):
-    """The rigid body's alpha, bank and sideslip steps (8 s), one vmapped batch."""
+    """The rigid body's alpha, bank and sideslip steps (8 s), and maneuver 1's first turn (alpha 2.5 deg,
+    bank -45 deg from STEP_AT), one vmapped batch."""
     params, trim = rb
     alpha0 = float(f16.air_data(params, trim.state).alpha)
     base = dict(alpha=alpha0, beta=0.0, phi=0.0, speed=200.0)
@@ -58,9 +60,10 @@ def rb_steps(rb):
         ch = dict(base)
         ch[name] = [(0.0, base[name]), (STEP_AT, value)]
         scheds.append(schedule(8.0, DT, **ch))
+    scheds.append(schedule(8.0, DT, **{**base, "alpha": TURN_ALPHA, "phi": [(0.0, 0.0), (STEP_AT, TURN_BANK)]}))
     batch = jax.tree.map(lambda *a: jnp.stack(a), *scheds)
     out = jax.vmap(lambda s: fly_rigid_body(params, default_gains(), trim.state, s, dt=DT))(batch)
-    return {name: jax.tree.map(lambda a: np.asarray(a[i]), out) for i, name in enumerate(STEPS)}
+    return {name: jax.tree.map(lambda a: np.asarray(a[i]), out) for i, name in enumerate((*STEPS, "turn"))}
 
 
 def _fraction(t, y, target):
@@ -88,17 +91,14 @@ def test_bank_step_keeps_sideslip_small_and_sideslip_step_keeps_bank_small(rb_st
     assert np.max(np.abs(rb_steps["beta"].path.phi)) < 0.15 * STEPS["phi"]
 
 
-def test_rigid_body_holds_its_bank_in_a_turn(rb):
-    """Maneuver 1's first turn (alpha 2.5 deg, bank -45 deg from 1 s): the bank settles on its command.
-    The bank integral's reference term keeps the roll-in from winding up the slow integrator, which
-    otherwise held the bank 0.3 deg beyond the command for the whole turn."""
-    params, trim = rb
-    phi_c = math.radians(-45.0)
-    s = schedule(20.0, DT, alpha=math.radians(2.5), beta=0.0, phi=[(0.0, 0.0), (1.0, phi_c)], speed=200.0)
-    r = fly_rigid_body(params, default_gains(), trim.state, s, dt=DT, save_every=10)
+def test_rigid_body_holds_its_bank_in_a_turn(rb_steps):
+    """Maneuver 1's first turn: the bank settles on its command. The bank integral's reference term
+    keeps the roll-in from winding up the slow integrator, which otherwise held the bank 0.3 deg
+    beyond the command for the whole turn."""
+    r = rb_steps["turn"]
     assert int(r.status) == 0
-    late = np.asarray(r.time) >= 8.0
-    error = np.degrees(np.asarray(r.path.phi)[late] - phi_c)
+    late = r.time >= STEP_AT + 5.0
+    error = np.degrees(r.path.phi[late] - TURN_BANK)
     assert np.max(np.abs(error)) < 0.15, error
 
 
