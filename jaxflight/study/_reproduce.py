@@ -164,7 +164,11 @@ def write_report(path: Path, metrics: dict, figures: dict[str, list[str]], setti
             lines += ["", "**Falling short:** the altitude histories of " + ", ".join(f"{n} ({v:.0f} m apart at most)" for n, v in apart.items())
                       + " do not coincide as the paper's do (see the h figures). Where alpha is held with no altitude loop, "
                       "each model climbs or sinks with its own lift at that alpha and sideslip, and small differences add up "
-                      "over 65 s; maneuver 3 closes the altitude loop on both."]  # fmt: skip
+                      "over 65 s; maneuver 3 closes the altitude loop on both. In the bank-angle turns of maneuver 1 most of "
+                      "the gap comes from the roll-ins and reversals: the rigid body's bank reaches its command sooner than "
+                      "the point-mass model's first-order lag, so it tilts its lift away from the vertical sooner (measured "
+                      "with the calibrated tables: the flight-path angles part by 5-7 mrad in each of the three roll-ins; "
+                      "the point-mass model's forces evaluated on the rigid body's own states give 0.2 mrad/s less climb)."]  # fmt: skip
         if "maneuver_3" in metrics["maneuvers"]:
             lines += ["", f"The paper needs alpha = 1.15 deg to hold 3000 m in maneuver 3; here the rigid body settles at "
                       f"{_fmt(metrics['maneuvers']['maneuver_3']['mean_alpha_last_10s_deg']['rigid_body'])} deg and the "
