@@ -52,7 +52,10 @@ class Params:
             cl_q chord q / (2 V_a), q the body's pitch rate as the point
             mass knows it (the pitch rate of the wind axes plus alpha',
             see :mod:`jaxflight.point_mass`). ``None`` (the default and the
-            paper's model) leaves it out of the computation.
+            paper's model) leaves it out of the computation. Physical values
+            (the F-16's is about 25) are far below 4 m / (rho S chord),
+            about 425 for the F-16 at 3000 m, where the solved pitch rate's
+            denominator passes zero.
         chord: mean aerodynamic chord (m), the rigid-body F-16's; used only
             with ``cl_q``.
         atmosphere: static name, ``"stevens_lewis"`` or ``"isa1976"``.
