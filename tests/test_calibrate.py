@@ -84,6 +84,33 @@ def test_pitch_rate_lift_guess_is_the_rigid_body_lift_per_pitch_rate_at_moment_b
     assert 15.0 < want < 35.0  # CZ_q about -30 per rad, less the elevator's share
 
 
+def test_pitch_rate_lift_guess_holds_with_the_cg_moved():
+    """The same with the cg 5 % of the chord aft of the data's reference (C_m gains C_Z (xcg_ref - xcg))."""
+    rb = f16.default_params(jnp.float64)
+    rb = rb.replace(xcg=rb.xcg + 0.05)
+    trim = f16.trim(rb, V, H)
+    x0 = trim.state
+
+    def moment(q, elevator):
+        x = x0.replace(q=q, elevator=elevator)
+        return f16.outputs(rb, x, f16.Controls(trim.controls.throttle, elevator, trim.controls.aileron, trim.controls.rudder))
+
+    dm_de = jax.jit(jax.grad(lambda q, e: moment(q, e).moment_body[1], argnums=1))
+    m = jax.jit(lambda q, e: moment(q, e).moment_body[1])
+    lift = jax.jit(lambda q, e: -(body_to_wind(moment(q, e).alpha, moment(q, e).beta) @ moment(q, e).force_body)[2])
+    qs = float(moment(jnp.zeros(()), x0.elevator).dynamic_pressure) * float(rb.wing_area)
+    vt = float(moment(jnp.zeros(()), x0.elevator).airspeed)
+    m0, dq, lifts = m(jnp.zeros(()), x0.elevator), 0.002, []
+    for q in (dq, -dq):
+        e = x0.elevator
+        for _ in range(4):
+            e = e - (m(jnp.asarray(q), e) - m0) / dm_de(jnp.asarray(q), e)
+        lifts.append(float(lift(jnp.asarray(q), e)) / qs)
+    want = (lifts[0] - lifts[1]) / (2 * float(rb.chord) * dq / (2 * vt))
+    alpha = float(f16.air_data(rb, x0).alpha)
+    assert _data.pitch_rate_lift(rb, alpha, float(x0.elevator)) == pytest.approx(want, rel=1e-6)
+
+
 def test_fit_lag_recovers_a_first_order_time_constant():
     t = np.arange(0, 6.0, 0.01)
     for tau in (0.23, 0.4, 0.81):
@@ -255,18 +282,24 @@ def test_shipped_schedule_covers_its_grid_and_states_its_provenance():
         for name in ("cl", "cd", "cc"):
             np.testing.assert_array_equal(np.asarray(getattr(p, name).values), np.asarray(c[name]))
         assert [float(p.tau_alpha), float(p.tau_beta), float(p.tau_phi)] == [c["tau_s"][k] for k in ("alpha", "beta", "phi")]
+        assert float(p.cl_q) == c["cl_q"]
         assert all(0.05 < t < 2.0 for t in c["tau_s"].values()), (h, v, c["tau_s"])
 
 
 def test_shipped_schedule_trims_where_the_rigid_body_does():
     """Level flight, which the fit never saw as such: at every node the calibrated
     point-mass model trims within 0.1 deg of alpha of the F-16's own trim (Table 1
-    misses it by 0.16 deg at 3000 m, 200 m/s)."""
+    misses it by 0.16 deg at 3000 m, 200 m/s); and the fitted pitch-rate lift is
+    within 30 % of the F-16's own at that trim (from its damping and elevator derivatives)."""
     rb = f16.default_params(jnp.float64)
     for h in SHIPPED_ALTITUDES:
         for v in SHIPPED_AIRSPEEDS:
-            rb_alpha = float(f16.air_data(rb, f16.trim(rb, v, h).state).alpha)
-            trim = pm.trim(pm.calibrated_params(h, v), v, h)
+            rb_trim = f16.trim(rb, v, h)
+            rb_alpha = float(f16.air_data(rb, rb_trim.state).alpha)
+            own = _data.pitch_rate_lift(rb, rb_alpha, float(rb_trim.state.elevator))
+            p = pm.calibrated_params(h, v)
+            assert abs(float(p.cl_q) / own - 1.0) < 0.3, (h, v, float(p.cl_q), own)
+            trim = pm.trim(p, v, h)
             assert int(trim.status) == Status.OK, (h, v)
             assert abs(float(trim.command.alpha) - rb_alpha) < np.radians(0.1), (h, v, np.degrees(float(trim.command.alpha)), np.degrees(rb_alpha))
 
@@ -280,6 +313,7 @@ def test_shipped_schedule_interpolates_and_refuses_conditions_outside_it():
         want = np.mean([np.asarray(cells[k][name]) for k in corners], axis=0)
         np.testing.assert_allclose(np.asarray(getattr(q, name).values), want, rtol=1e-12, atol=1e-15)
     assert float(q.tau_beta) == pytest.approx(np.mean([cells[k]["tau_s"]["beta"] for k in corners]), rel=1e-12)
+    assert float(q.cl_q) == pytest.approx(np.mean([cells[k]["cl_q"] for k in corners]), rel=1e-12)
     for h, v in ((12000.0, 200.0), (500.0, 200.0), (3000.0, 120.0), (3000.0, 260.0), (float("nan"), 200.0)):
         with pytest.raises(ValueError, match="outside the shipped calibration"):
             pm.calibrated_params(h, v)

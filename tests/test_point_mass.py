@@ -235,7 +235,7 @@ def test_pitch_rate_lift_follows_the_wind_axes_rotation(params):
             want = reference_rates(params, s, c, w, extra_lift=extra)
             q = math.cos(s["beta"]) * _wind_axes_pitch_rate(s, want) + want["alpha"]
             extra = want["_q_s"] * cl_q * chord * q / (2 * want["_air"][0])
-        assert abs(extra) > 1e-3 * want["_forces"][0] or abs(q) < 1e-3  # the term is not vanishing here
+        assert abs(extra) > 1e-3 * abs(want["_forces"][0])  # the term is not vanishing here
         state = pm.State(**{k: jnp.asarray(s.get(k, 0.0)) for k in ("V", "gamma", "psi", "x", "y", "h", "alpha", "beta", "phi", "power")})
         command = pm.Command(**{k: jnp.asarray(v) for k, v in c.items()})
         got = _derivatives_jit(with_q, state, command, Wind.constant(*w))
@@ -264,6 +264,8 @@ def test_pitch_rate_lift_in_a_steady_turn(symmetric):
     weight = float(symmetric.mass) * float(symmetric.g)
     np.testing.assert_allclose(out.L + float(out.thrust) * math.sin(alpha), weight / math.cos(phi), rtol=1e-9)
     assert float(plain.state.alpha) - alpha > math.radians(0.05)
+
+
 _RIGID = f16.default_params(jnp.float64, actuators=False)
 
 

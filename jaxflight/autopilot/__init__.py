@@ -13,6 +13,7 @@ One :class:`Schedule` of commands drives either model:
 """
 
 from jaxflight.autopilot._closed_loop import (
+    BANK_REFERENCE_TAU,
     AutopilotState,
     ClosedLoopResult,
     ClosedLoopState,
@@ -26,7 +27,7 @@ from jaxflight.autopilot._gains import GAIN_NAMES, Gains, default_gains, gains_m
 from jaxflight.autopilot._schedule import SCHEDULE_FIELDS, Schedule, replace_channels, schedule
 
 __all__ = [
-    "AutopilotState", "ClosedLoopResult", "ClosedLoopState", "Commands", "GAIN_NAMES", "Gains", "SCHEDULE_FIELDS",
+    "AutopilotState", "BANK_REFERENCE_TAU", "ClosedLoopResult", "ClosedLoopState", "Commands", "GAIN_NAMES", "Gains", "SCHEDULE_FIELDS",
     "Schedule", "default_gains", "fly_point_mass", "fly_rigid_body", "gains_metadata", "load_gains",
     "replace_channels", "rigid_body_autopilot_state", "save_gains", "schedule", "zero_autopilot_state",
 ]  # fmt: skip

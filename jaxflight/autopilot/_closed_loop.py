@@ -55,7 +55,8 @@ class AutopilotState:
 
     Attributes:
         alpha_int: integral of the alpha error (rad s); rigid body only.
-        phi_int: integral of the bank error (rad s); rigid body only.
+        phi_int: integral of the bank error (rad s); rigid body only. The
+            aileron law uses it less BANK_REFERENCE_TAU times the bank.
         beta_int: integral of the sideslip error (rad s); rigid body only.
         yaw_filter: the washout filter's low-passed yaw rate (rad/s); rigid body only.
         altitude_filter: the altitude lead-lag's state (m).

@@ -40,7 +40,8 @@ class Gains:
         k_alpha_i: rad of elevator per rad s of integrated alpha error (1/s).
         k_q: rad of elevator per rad/s of pitch rate (s).
         k_phi: rad of aileron per rad of bank error (Fig. 4, with ``k_phi_i``).
-        k_phi_i: rad of aileron per rad s of integrated bank error (1/s).
+        k_phi_i: rad of aileron per rad s of integrated bank error (1/s),
+            the integral less ``BANK_REFERENCE_TAU`` times the bank.
         k_p: rad of aileron per rad/s of roll rate (s).
         k_beta: rad of rudder per rad of sideslip error.
         k_beta_i: rad of rudder per rad s of integrated sideslip error (1/s).

@@ -238,7 +238,8 @@ def pitch_rate_lift(rb_params, alpha: float, elevator: float) -> float:
     """The rigid body's lift per unit nondimensional pitch rate chord q / (2 V) at ``alpha`` and
     ``elevator`` (rad), with the elevator moved to balance the pitch-damping moment:
     CL_q - CL_de Cm_q / Cm_de, from its damping derivatives (CX_q, CZ_q, Cm_q) and the
-    elevator derivatives of its C_X, C_Z and C_m (lift = C_X sin alpha - C_Z cos alpha)."""
+    elevator derivatives of its C_X, C_Z and C_m (lift = C_X sin alpha - C_Z cos alpha; C_m
+    with the book's cg-shift term C_Z (xcg_ref - xcg))."""
     from jaxflight.f16._model import ELEVATOR_CZ_FULL
     from jaxflight.f16._params import DAMPING_NAMES
 
@@ -247,9 +248,12 @@ def pitch_rate_lift(rb_params, alpha: float, elevator: float) -> float:
     damping = dict(zip(DAMPING_NAMES, np.asarray(aero.damping(a))))
     sa, ca = math.sin(alpha), math.cos(alpha)
     cl_q = damping["CXq"] * sa - damping["CZq"] * ca
-    cm_de = float(jax.grad(lambda x: aero.cm(a, x))(e))
-    cl_de = float(jax.grad(lambda x: aero.cx(a, x))(e)) * sa - float(aero.cz_elevator) / ELEVATOR_CZ_FULL * ca
-    return float(cl_q - cl_de * damping["Cmq"] / cm_de)
+    cz_de = float(aero.cz_elevator) / ELEVATOR_CZ_FULL
+    dxcg = float(rb_params.xcg_ref - rb_params.xcg)
+    cm_de = float(jax.grad(lambda x: aero.cm(a, x))(e)) + cz_de * dxcg
+    cm_q = damping["Cmq"] + damping["CZq"] * dxcg
+    cl_de = float(jax.grad(lambda x: aero.cx(a, x))(e)) * sa - cz_de * ca
+    return float(cl_q - cl_de * cm_q / cm_de)
 
 
 def rigid_body_cl_q(altitude: float, airspeed: float) -> float:

@@ -192,7 +192,7 @@ def load_params(path, altitude: float | None = None, airspeed: float | None = No
 
     Returns:
         ``point_mass.Params``: the calibrated C_L, C_D, C_C tables, time constants and cl_q; mass,
-        wing area, g and engine as :func:`jaxflight.point_mass.default_params`.
+        wing area, g, engine and chord as :func:`jaxflight.point_mass.default_params`.
 
     Raises:
         ValueError: the file is missing, corrupt or foreign, or a schedule is asked for no condition.
@@ -234,16 +234,16 @@ def _params_from(doc: dict, where: str, altitude, airspeed, dtype, refuse_outsid
 
 
 SHIPPED_CALIBRATION = "point_mass_calibration.json"
-"""The calibration schedule shipped in ``jaxflight/data``: tables and time
-constants fitted by ``jaxflight calibrate`` to rigid-body rollouts
+"""The calibration schedule shipped in ``jaxflight/data``: tables, time
+constants and the pitch-rate lift derivative cl_q fitted by ``jaxflight calibrate`` to rigid-body rollouts
 (coordinated turns, alpha and sideslip steps, flat turns; the paper's
 maneuvers 1-3 held out) at each condition of a grid of altitudes and
 airspeeds."""
 
 
 def calibrated_params(altitude: float = 3000.0, airspeed: float = 200.0, dtype=None):
-    """Point-mass params with the shipped calibrated tables and time constants
-    at a flight condition.
+    """Point-mass params with the shipped calibrated tables, time constants and
+    pitch-rate lift derivative (``cl_q``) at a flight condition.
 
     :func:`~jaxflight.point_mass.default_params` holds the paper's Table 1,
     fitted by its authors to their rigid body; these are fitted to this

@@ -26,6 +26,9 @@ from jaxflight._validate import concrete
 from jaxflight.engine import EngineParams
 
 TAU_NAMES = ("tau_alpha", "tau_beta", "tau_phi")
+MAX_CL_Q = 100.0
+"""Largest |Params.cl_q| accepted: aircraft have 5-40; near 4 m / (rho S chord) (316 for the F-16 at
+sea level) the pitch-rate lift's solution becomes singular."""
 
 
 @pytree_dataclass
@@ -53,9 +56,10 @@ class Params:
             mass knows it (the pitch rate of the wind axes plus alpha',
             see :mod:`jaxflight.point_mass`). ``None`` (the default and the
             paper's model) leaves it out of the computation. Physical values
-            (the F-16's is about 25) are far below 4 m / (rho S chord),
-            about 425 for the F-16 at 3000 m, where the solved pitch rate's
-            denominator passes zero.
+            (the F-16's is about 25) are far below 4 m / (rho S chord), where
+            the solved pitch rate's denominator passes zero (for the F-16
+            about 316 at sea level, 425 at 3000 m); ``check`` refuses
+            |cl_q| above :data:`MAX_CL_Q`.
         chord: mean aerodynamic chord (m), the rigid-body F-16's; used only
             with ``cl_q``.
         atmosphere: static name, ``"stevens_lewis"`` or ``"isa1976"``.
@@ -116,8 +120,9 @@ class Params:
             if jnp.shape(self.cl_q) != ():
                 raise ValueError(f"Params.cl_q must be a scalar, got shape {jnp.shape(self.cl_q)}; batch params with jax.vmap")
             value_np = concrete(self.cl_q)
-            if value_np is not None and not np.isfinite(value_np):
-                raise ValueError(f"Params.cl_q must be finite (lift per unit chord q / (2 V_a)), got {float(value_np)!r}")
+            if value_np is not None and not (np.isfinite(value_np) and abs(value_np) <= MAX_CL_Q):
+                raise ValueError(f"Params.cl_q must be a finite number within +-{MAX_CL_Q:g} (lift per unit chord q / (2 V_a); "
+                                 f"aircraft have 5-40), got {float(value_np)!r}")  # fmt: skip
         if self.chord is not None:
             if jnp.shape(self.chord) != ():
                 raise ValueError(f"Params.chord must be a scalar, got shape {jnp.shape(self.chord)}")

@@ -164,11 +164,15 @@ def write_report(path: Path, metrics: dict, figures: dict[str, list[str]], setti
             lines += ["", "**Falling short:** the altitude histories of " + ", ".join(f"{n} ({v:.0f} m apart at most)" for n, v in apart.items())
                       + " do not coincide as the paper's do (see the h figures). Where alpha is held with no altitude loop, "
                       "each model climbs or sinks with its own lift at that alpha and sideslip, and small differences add up "
-                      "over 65 s; maneuver 3 closes the altitude loop on both. In the bank-angle turns of maneuver 1 most of "
-                      "the gap comes from the roll-ins and reversals: the rigid body's bank reaches its command sooner than "
-                      "the point-mass model's first-order lag, so it tilts its lift away from the vertical sooner (measured "
-                      "with the calibrated tables: the flight-path angles part by 5-7 mrad in each of the three roll-ins; "
-                      "the point-mass model's forces evaluated on the rigid body's own states give 0.2 mrad/s less climb)."]  # fmt: skip
+                      "over 65 s; maneuver 3 closes the altitude loop on both."]  # fmt: skip
+            if "maneuver_1" in apart and settings.get("tables") == "calibrated":
+                lines[-1] += (" In the bank-angle turns of maneuver 1 the gap comes from the roll-ins and reversals: the "
+                              "rigid body's bank reaches its command sooner than the point-mass model's first-order lag, so it "
+                              "tilts its lift away from the vertical sooner (measured on 2026-12-16 with the shipped "
+                              "calibration: the flight-path angles part by 5-7 mrad in each of the three roll-ins, while the "
+                              "point-mass model's forces evaluated on the rigid body's own states give 0.2 mrad/s less climb). "
+                              "The pitch-rate lift cl_q corrects the lift in the turns, which no longer offsets this: fitted "
+                              "without cl_q, maneuver 1's altitudes parted by 16 m and maneuver 2's by 155 m.")  # fmt: skip
         if "maneuver_3" in metrics["maneuvers"]:
             lines += ["", f"The paper needs alpha = 1.15 deg to hold 3000 m in maneuver 3; here the rigid body settles at "
                       f"{_fmt(metrics['maneuvers']['maneuver_3']['mean_alpha_last_10s_deg']['rigid_body'])} deg and the "
@@ -321,7 +325,9 @@ def reproduce(out: str | os.PathLike = "jaxflight-results", only: tuple[str, ...
         settings = {
             "jaxflight_version": __version__, "date": datetime.date.today().isoformat(), "dt_s": dt,
             "dtype": "float32" if float32 else "float64", "experiments": list(names),
-            "gains": f"jaxflight/data/autopilot_gains.json ({meta.get('note', '')}; tuning cost {meta.get('cost_final', float('nan')):.4g})",
+            "gains": f"jaxflight/data/autopilot_gains.json ({meta.get('note', '')}; tuning cost {meta.get('cost_final', float('nan')):.4g}"
+                     + (f", {meta['cost_after_bank_reference_term']['cost']:.4g} with the bank integral's reference term"
+                        if "cost_after_bank_reference_term" in meta else "") + ")",
             "tables": tables, "point_mass": _tables_description(results["_setup"]), "notes": NOTES[tables],
         }  # fmt: skip
         settings["seconds"] = time.perf_counter() - start
