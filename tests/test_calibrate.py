@@ -182,8 +182,10 @@ def test_time_constants_stay_positive_and_options_are_checked():
 
 
 def _run(data, checkpoint, **kw):
+    # cl_q as the wind-tunnel guess has it: the notebook's program structure, and cl_q is fitted too
+    initial = pm.default_params(jnp.float64).replace(cl_q=jnp.asarray(0.0, jnp.float64))
     return calibrate_condition(H, V, _fit.FitOptions(**TINY), checkpoint=checkpoint, checkpoint_every=1, data=data,
-                               initial=pm.default_params(jnp.float64), **kw)  # fmt: skip
+                               initial=initial, **kw)  # fmt: skip
 
 
 @pytest.mark.slow
@@ -203,6 +205,7 @@ def test_interrupted_calibration_resumes_to_the_same_result(tiny_data, tmp_path)
     for name in ("cl", "cd", "cc"):
         np.testing.assert_array_equal(getattr(resumed.params, name).values, getattr(whole.params, name).values)
     assert float(resumed.params.tau_phi) == float(whole.params.tau_phi)
+    assert float(resumed.params.cl_q) == float(whole.params.cl_q) != 0.0
     assert resumed.loss["calibrated"]["fit"] < resumed.loss["initial"]["fit"]
 
     # SIGKILL of a separate process in the middle of stage 1; this process finishes its run
@@ -220,7 +223,7 @@ def test_interrupted_calibration_resumes_to_the_same_result(tiny_data, tmp_path)
             if i == 1:
                 os.kill(os.getpid(), signal.SIGKILL)
         calibrate_condition({H}, {V}, _fit.FitOptions(**{TINY!r}), checkpoint=sys.argv[2], checkpoint_every=1, data=data,
-                            initial=pm.default_params(jnp.float64), progress=kill)
+                            initial=pm.default_params(jnp.float64).replace(cl_q=jnp.asarray(0.0, jnp.float64)), progress=kill)
     """)
     import pickle
 

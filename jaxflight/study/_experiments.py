@@ -214,6 +214,13 @@ def point_mass_params(tables: str, dtype=None) -> pm.Params:
     raise ValueError(f"tables must be one of {', '.join(TABLES)}, got {tables!r}")
 
 
+def same_program(params: pm.Params) -> pm.Params:
+    """``params`` with ``cl_q`` 0 where it has none: the same flight (no pitch-rate lift, exactly),
+    and the same PyTree as a calibration's, so flights with Table 1 and with the calibration share
+    their compiled programs (one compilation of the maneuvers instead of two)."""
+    return params if params.cl_q is not None else params.replace(cl_q=jnp.zeros((), jnp.result_type(params.mass)))
+
+
 def setup(dt: float = 0.01, float32: bool = False, gains: Gains | None = None, tables: str = "calibrated") -> Setup:
     """Both models trimmed at 3000 m, 200 m/s (trims in float64, then cast)."""
     from jaxflight.autopilot import default_gains
@@ -225,7 +232,7 @@ def setup(dt: float = 0.01, float32: bool = False, gains: Gains | None = None, t
     cast = lambda tree: jax.tree.map(lambda a: jnp.asarray(a, dtype) if jnp.issubdtype(jnp.result_type(a), jnp.floating) else a, tree)  # noqa: E731
     gains = default_gains() if gains is None else gains
     return Setup(
-        rb_params=f16.default_params(dtype), pm_params=point_mass_params(tables, dtype), gains=gains.astype(dtype),
+        rb_params=f16.default_params(dtype), pm_params=same_program(point_mass_params(tables, dtype)), gains=gains.astype(dtype),
         rb_trim=cast(rb_trim), pm_trim=cast(pm_trim), dtype=dtype, dt=dt, tables=tables,
     )  # fmt: skip
 
