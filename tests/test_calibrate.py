@@ -53,11 +53,14 @@ def test_wind_tunnel_guess_is_the_rigid_body_static_force_in_wind_axes():
                                    rtol=1e-10, atol=1e-12)  # fmt: skip
 
 
-def test_pitch_rate_lift_guess_is_the_rigid_body_lift_per_pitch_rate_at_moment_balance():
+@pytest.mark.parametrize("cg_shift", [0.0, 0.05])
+def test_pitch_rate_lift_guess_is_the_rigid_body_lift_per_pitch_rate_at_moment_balance(cg_shift):
     """cl_q of the guess: the F-16's lift coefficient (f16.outputs, rotated into wind axes) per unit
     chord q / (2 V) with the elevator moved so that the pitching moment stays at its q = 0 value,
-    by central differences in q, the elevator found here by Newton steps on the moment."""
+    by central differences in q, the elevator found here by Newton steps on the moment; also with
+    the cg 5 % of the chord aft of the data's reference (C_m then gains C_Z (xcg_ref - xcg))."""
     rb = f16.default_params(jnp.float64)
+    rb = rb.replace(xcg=rb.xcg + cg_shift)
     trim = f16.trim(rb, V, H)
     x0 = trim.state
 
@@ -82,33 +85,6 @@ def test_pitch_rate_lift_guess_is_the_rigid_body_lift_per_pitch_rate_at_moment_b
     alpha = float(f16.air_data(rb, x0).alpha)
     assert _data.pitch_rate_lift(rb, alpha, float(e0)) == pytest.approx(want, rel=1e-6)
     assert 15.0 < want < 35.0  # CZ_q about -30 per rad, less the elevator's share
-
-
-def test_pitch_rate_lift_guess_holds_with_the_cg_moved():
-    """The same with the cg 5 % of the chord aft of the data's reference (C_m gains C_Z (xcg_ref - xcg))."""
-    rb = f16.default_params(jnp.float64)
-    rb = rb.replace(xcg=rb.xcg + 0.05)
-    trim = f16.trim(rb, V, H)
-    x0 = trim.state
-
-    def moment(q, elevator):
-        x = x0.replace(q=q, elevator=elevator)
-        return f16.outputs(rb, x, f16.Controls(trim.controls.throttle, elevator, trim.controls.aileron, trim.controls.rudder))
-
-    dm_de = jax.jit(jax.grad(lambda q, e: moment(q, e).moment_body[1], argnums=1))
-    m = jax.jit(lambda q, e: moment(q, e).moment_body[1])
-    lift = jax.jit(lambda q, e: -(body_to_wind(moment(q, e).alpha, moment(q, e).beta) @ moment(q, e).force_body)[2])
-    qs = float(moment(jnp.zeros(()), x0.elevator).dynamic_pressure) * float(rb.wing_area)
-    vt = float(moment(jnp.zeros(()), x0.elevator).airspeed)
-    m0, dq, lifts = m(jnp.zeros(()), x0.elevator), 0.002, []
-    for q in (dq, -dq):
-        e = x0.elevator
-        for _ in range(4):
-            e = e - (m(jnp.asarray(q), e) - m0) / dm_de(jnp.asarray(q), e)
-        lifts.append(float(lift(jnp.asarray(q), e)) / qs)
-    want = (lifts[0] - lifts[1]) / (2 * float(rb.chord) * dq / (2 * vt))
-    alpha = float(f16.air_data(rb, x0).alpha)
-    assert _data.pitch_rate_lift(rb, alpha, float(x0.elevator)) == pytest.approx(want, rel=1e-6)
 
 
 def test_fit_lag_recovers_a_first_order_time_constant():

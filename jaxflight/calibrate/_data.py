@@ -197,22 +197,31 @@ def step_taus(data: TrainingData) -> dict[str, float]:
     return out
 
 
+def _coefficients(rb_params, alpha, beta, elevator, q, altitude: float, airspeed: float):
+    """The rigid body's body-axis (C_X, C_Y, C_Z) and C_m at (alpha, beta) (rad), the elevator (rad)
+    and the pitch rate ``q`` (rad/s), no other rates, aileron and rudder neutral, from its own
+    coefficient build-up (``f16._model._loads``) at the condition (m, m/s; Mach does not enter the
+    F-16's tables)."""
+    from jaxflight.f16 import _model
+
+    dtype = jnp.result_type(rb_params.mass)
+    z = jnp.zeros((), dtype)
+    state = f16.State(u=z + airspeed, v=z, w=z, p=z, q=z + q, r=z, phi=z, theta=z, psi=z, x=z, y=z, h=z + altitude,
+                      power=z, elevator=z + elevator, aileron=z, rudder=z)  # fmt: skip
+    air = _model.AirData(airspeed=z + airspeed, alpha=alpha, beta=beta, mach=z + 0.5, dynamic_pressure=z + 1.0,
+                         density=z + 1.0, wind_body=jnp.zeros(3, dtype))  # fmt: skip
+    force, moment, _ = _model._loads(rb_params, state, (z + elevator, z, z), air)
+    # q = 1 Pa: force / S and moment / (S chord) are the coefficients
+    return jnp.stack(force) / rb_params.wing_area, moment[1] / (rb_params.wing_area * rb_params.chord)
+
+
 def static_coefficients(rb_params, elevator: float, altitude: float, airspeed: float, alpha: np.ndarray,
                         beta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """The rigid body's static body-axis C_X, C_Y, C_Z at (alpha, beta) (rad, arrays of one shape):
     no body rates, aileron and rudder neutral, the elevator at ``elevator`` (rad), at the
     condition (m, m/s) that sets Mach (the F-16 tables do not depend on it)."""
-    from jaxflight.f16 import _model
-
     def one(a, b):
-        dtype = jnp.result_type(rb_params.mass)
-        z = jnp.zeros((), dtype)
-        state = f16.State(u=z + airspeed, v=z, w=z, p=z, q=z, r=z, phi=z, theta=z, psi=z, x=z, y=z, h=z + altitude,
-                          power=z, elevator=z + elevator, aileron=z, rudder=z)  # fmt: skip
-        air = _model.AirData(airspeed=z + airspeed, alpha=a, beta=b, mach=z + 0.5, dynamic_pressure=z + 1.0,
-                             density=z + 1.0, wind_body=jnp.zeros(3, dtype))  # fmt: skip
-        force, _, _ = _model._loads(rb_params, state, (z + elevator, z, z), air)
-        return jnp.stack(force) / rb_params.wing_area  # q = 1 Pa: force / S is the coefficient
+        return _coefficients(rb_params, a, b, elevator, 0.0, altitude, airspeed)[0]
 
     shape = np.shape(alpha)
     c = jax.vmap(one)(jnp.asarray(np.ravel(alpha), jnp.float64), jnp.asarray(np.ravel(beta), jnp.float64))
@@ -237,22 +246,16 @@ def tables_params(cl, cd, cc, alpha_bp, beta_bp, taus: dict[str, float], cl_q: f
 def pitch_rate_lift(rb_params, alpha: float, elevator: float) -> float:
     """The rigid body's lift per unit nondimensional pitch rate chord q / (2 V) at ``alpha`` and
     ``elevator`` (rad), with the elevator moved to balance the pitch-damping moment:
-    CL_q - CL_de Cm_q / Cm_de, from its damping derivatives (CX_q, CZ_q, Cm_q) and the
-    elevator derivatives of its C_X, C_Z and C_m (lift = C_X sin alpha - C_Z cos alpha; C_m
-    with the book's cg-shift term C_Z (xcg_ref - xcg))."""
-    from jaxflight.f16._model import ELEVATOR_CZ_FULL
-    from jaxflight.f16._params import DAMPING_NAMES
+    CL_q - CL_de Cm_q / Cm_de, the derivatives of its own coefficient build-up (lift = C_X sin
+    alpha - C_Z cos alpha; C_m with every term of the book's, the cg shift included)."""
+    airspeed = 100.0  # m/s; the result is per unit chord q / (2 V), which does not depend on it
+    a = jnp.asarray(alpha, jnp.float64)
 
-    aero = rb_params.aero
-    a, e = jnp.asarray(alpha, jnp.float64), jnp.asarray(elevator, jnp.float64)
-    damping = dict(zip(DAMPING_NAMES, np.asarray(aero.damping(a))))
-    sa, ca = math.sin(alpha), math.cos(alpha)
-    cl_q = damping["CXq"] * sa - damping["CZq"] * ca
-    cz_de = float(aero.cz_elevator) / ELEVATOR_CZ_FULL
-    dxcg = float(rb_params.xcg_ref - rb_params.xcg)
-    cm_de = float(jax.grad(lambda x: aero.cm(a, x))(e)) + cz_de * dxcg
-    cm_q = damping["Cmq"] + damping["CZq"] * dxcg
-    cl_de = float(jax.grad(lambda x: aero.cx(a, x))(e)) * sa - cz_de * ca
+    def lift_and_moment(x):  # x = (chord q / (2 V), elevator)
+        force, cm = _coefficients(rb_params, a, jnp.zeros((), jnp.float64), x[1], x[0] * 2.0 * airspeed / rb_params.chord, 0.0, airspeed)
+        return jnp.stack([force[0] * jnp.sin(a) - force[2] * jnp.cos(a), cm])
+
+    (cl_q, cl_de), (cm_q, cm_de) = np.asarray(jax.jacfwd(lift_and_moment)(jnp.asarray([0.0, elevator], jnp.float64)))
     return float(cl_q - cl_de * cm_q / cm_de)
 
 
@@ -273,7 +276,6 @@ def wind_tunnel_params(altitude: float, airspeed: float, taus: dict[str, float])
     trim = rigid_body_trim(altitude, airspeed, rb_params)
     table = pm.paper_table1()
     a, b = np.meshgrid(table["alpha"], table["beta"], indexing="ij")
-    elevator = float(trim.state.elevator)
-    cx, cy, cz = static_coefficients(rb_params, elevator, altitude, airspeed, a, b)
+    cx, cy, cz = static_coefficients(rb_params, float(trim.state.elevator), altitude, airspeed, a, b)
     cl, cd, cc = pm.body_to_wind_coefficients(cx, cy, cz, a, b)
     return tables_params(cl, cd, cc, table["alpha"], table["beta"], taus, cl_q=0.0)
