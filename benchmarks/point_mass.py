@@ -11,7 +11,10 @@ What is measured (one process, one run, so the ratios are fair):
   machine is 1.5-2 times faster than one device using both cores. Compile
   time is measured separately (ahead-of-time ``lower().compile()``). The two
   models are timed alternately, several rounds, best of each, so that a
-  shared machine's load changes hit both alike.
+  shared machine's load changes hit both alike. Each record also counts the
+  XLA kernels of one RK4 step (``kernels_per_step``, ``fusions_per_step``;
+  :func:`loop_kernels`): at every batch the CPU runtime runs them one after
+  another, each a pass over the batch, which is what sets both models' rates.
 * ``gradient``: a 100-s (10,000-step) point-mass rollout loss (squared
   altitude and cross-track error of a bank-angle manoeuvre) and its
   ``jax.value_and_grad`` with respect to the C_L, C_D, C_C tables and the
@@ -31,6 +34,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import sys
 import time
 from pathlib import Path
@@ -82,6 +86,28 @@ def _compiled_rollout(model, dtype, batch, n_steps):
     return compiled, states, time.perf_counter() - start
 
 
+_NOT_KERNELS = {"parameter", "get-tuple-element", "tuple", "constant", "bitcast"}
+
+
+def loop_kernels(compiled, n_steps: int) -> dict | None:
+    """The XLA kernels of one RK4 step: the instructions of the rollout's loop body
+    (``compiled.as_text()``, the while loop whose known trip count is ``n_steps``) other
+    than parameters, tuples, constants and bitcasts, i.e. the fusions, matrix products
+    and the like that the CPU runtime launches one after another, each a pass over the
+    batch. None if the program has no such single loop."""
+    text = compiled.as_text()
+    bodies = re.findall(r"while\(.*?body=(%[\w.\-]+).*?\"known_trip_count\":\{\"n\":\"(\d+)\"\}", text)
+    names = [name for name, n in bodies if int(n) == n_steps]
+    if len(names) != 1:
+        return None
+    block = re.search(re.escape(names[0]) + r" \(.*?\n\}", text, re.S)
+    if block is None:
+        return None
+    ops = re.findall(r"^\s+%\S+ = .*? ([a-z][\w\-]*)\(", block.group(0), re.M)
+    kernels = [op for op in ops if op not in _NOT_KERNELS]
+    return {"kernels_per_step": len(kernels), "fusions_per_step": kernels.count("fusion")}
+
+
 def bench_pair(dtype, batch, n_steps, rounds):
     """Point-mass and rigid-body rollouts, timed alternately; best of ``rounds``."""
     runs = {m: _compiled_rollout(m, dtype, batch, n_steps if m == "point_mass" else max(n_steps // 4, 20))
@@ -97,6 +123,7 @@ def bench_pair(dtype, batch, n_steps, rounds):
             "benchmark": "rollout", "model": model, "dtype": jnp.dtype(dtype).name, "batch": batch,
             "n_steps": steps, "aircraft_steps_per_s": batch * steps / best[model], "compile_s": compile_s,
             "seconds_per_call": best[model], "host_devices": jax.device_count(),
+            **(loop_kernels(runs[model][0], steps) or {}),
         })  # fmt: skip
     records[0]["ratio_to_rigid_body"] = records[0]["aircraft_steps_per_s"] / records[1]["aircraft_steps_per_s"]
     return records
@@ -143,7 +170,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description="Point-mass rollout throughput (vs the rigid body) and gradient cost.")
     parser.add_argument("--json", metavar="FILE", help="write the records to FILE (a JSON list)")
     parser.add_argument("--quick", action="store_true", help="smaller batches and horizons")
-    parser.add_argument("--no-gradient", action="store_true", help="skip the gradient measurements")
+    parser.add_argument("--no-gradient", action="store_true",
+                        help="skip the gradient measurements (with --json: replace only the rollout records in FILE)")
     parser.add_argument("--no-rollout", action="store_true",
                         help="skip the rollout measurements (with --json: replace only the gradient records in FILE)")
     parser.add_argument("--host-devices", type=int, default=HOST_DEVICES, help="CPU devices to shard batches over (default: one per core)")
@@ -157,13 +185,15 @@ def main() -> None:
     plan = [(1, 2000), (1024, 400), (16384, 60)] if args.quick else [(1, 10000), (1024, 3000), (16384, 400)]
     rounds = 2 if args.quick else 5
     print(f"host devices: {jax.device_count()}")
-    print(f"\n{'dtype':8} {'batch':>6} {'point-mass steps/s':>19} {'rigid steps/s':>14} {'ratio':>6} {'pm compile s':>13}")
+    print(f"\n{'dtype':8} {'batch':>6} {'point-mass steps/s':>19} {'rigid steps/s':>14} {'ratio':>6} {'pm compile s':>13} "
+          f"{'kernels per step, pm / rigid':>29}")
     for dtype in (jnp.float32, jnp.float64) if not args.no_rollout else ():
         for batch, n_steps in plan:
             point, rigid = bench_pair(dtype, batch, n_steps, rounds)
             records += [point, rigid]
             print(f"{point['dtype']:8} {batch:>6} {point['aircraft_steps_per_s']:>19,.0f} {rigid['aircraft_steps_per_s']:>14,.0f} "
-                  f"{point['ratio_to_rigid_body']:6.1f} {point['compile_s']:>13.1f}")  # fmt: skip
+                  f"{point['ratio_to_rigid_body']:6.1f} {point['compile_s']:>13.1f} "
+                  f"{point.get('kernels_per_step', '-'):>14} / {rigid.get('kernels_per_step', '-')}")  # fmt: skip
 
     if not args.no_gradient:
         n_steps = 2000 if args.quick else 10000
@@ -183,9 +213,10 @@ def main() -> None:
     for r in records:
         r.update(machine)
     if args.json:
-        if args.no_rollout and Path(args.json).exists():  # keep the rollout records of an earlier run
-            kept = [r for r in json.loads(Path(args.json).read_text()) if r.get("benchmark") != "gradient"]
-            records = kept + records
+        skipped = "gradient" if args.no_gradient else "rollout" if args.no_rollout else None
+        if skipped and Path(args.json).exists():  # keep the records of the part not run, from an earlier run
+            kept = [r for r in json.loads(Path(args.json).read_text()) if r.get("benchmark") == skipped]
+            records = records + kept if skipped == "gradient" else kept + records
         Path(args.json).write_text(json.dumps(records, indent=1))
         print(f"\nwrote {len(records)} records to {args.json}")
 
