@@ -18,6 +18,7 @@ from typing import Any
 
 import jax.numpy as jnp
 
+from jaxflight._atomic import write_text
 from jaxflight._pytree import field_names, pytree_dataclass
 
 FORMAT = "jaxflight-autopilot-gains"
@@ -163,9 +164,7 @@ def save_gains(path: str | Path, gains: Gains, **metadata: Any) -> None:
     """Write ``gains`` and ``metadata`` (JSON-serialisable) to ``path`` atomically."""
     path = Path(path)
     doc = {"format": FORMAT, "version": VERSION, **metadata, "gains": {n: float(getattr(gains, n)) for n in GAIN_NAMES}}
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=2) + "\n")
-    tmp.replace(path)
+    write_text(path, json.dumps(doc, indent=2) + "\n")
 
 
 def default_gains(dtype=None) -> Gains:

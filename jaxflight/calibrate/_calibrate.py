@@ -15,9 +15,8 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import io
 import json
-import os
-import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -26,6 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxflight._atomic import write_bytes
 from jaxflight.calibrate import _data, _fit
 
 CHECKPOINT_FORMAT = "jaxflight.calibrate.checkpoint/1"
@@ -47,17 +47,10 @@ def _key(altitude: float, airspeed: float, options: _fit.FitOptions, duration: f
 def _save_checkpoint(path: Path, key: str, stage: int, step: int, theta, opt_state, history: list) -> None:
     leaves = jax.tree.leaves((theta, opt_state))
     arrays = {f"leaf_{i}": np.asarray(a) for i, a in enumerate(leaves)}
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp.npz")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, format=CHECKPOINT_FORMAT, key=key, stage=stage, step=step, history=np.asarray(history, float).reshape(-1, 2),
-                     **arrays)  # fmt: skip
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    buf = io.BytesIO()
+    np.savez(buf, format=CHECKPOINT_FORMAT, key=key, stage=stage, step=step, history=np.asarray(history, float).reshape(-1, 2),
+             **arrays)  # fmt: skip
+    write_bytes(path, buf.getvalue())
 
 
 def _load_checkpoint(path: Path, key: str, template):

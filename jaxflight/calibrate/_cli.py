@@ -134,7 +134,7 @@ def write_report(folder: Path, results: list, validation: dict | None, calibrati
     import jax.numpy as jnp
 
     from jaxflight import point_mass as pm
-    from jaxflight.point_mass._file import write_atomic
+    from jaxflight._atomic import write_text
     from jaxflight.calibrate._validate import PAPER_MAX_HORIZONTAL_M
 
     folder.mkdir(parents=True, exist_ok=True)
@@ -217,5 +217,5 @@ def write_report(folder: Path, results: list, validation: dict | None, calibrati
                       f"{ini['rms_horizontal_distance_m']:.1f} / {ini['max_horizontal_distance_m']:.1f} | "
                       f"{m['rms_horizontal_distance_m']:.1f} / {m['max_horizontal_distance_m']:.1f} | {ratio:.2f} | "
                       f"{PAPER_MAX_HORIZONTAL_M[name]:g} |")  # fmt: skip
-    write_atomic(folder / "report.md", "\n".join(md) + "\n")
-    write_atomic(folder / "report.json", json.dumps(doc, indent=1))
+    write_text(folder / "report.md", "\n".join(md) + "\n")
+    write_text(folder / "report.json", json.dumps(doc, indent=1))

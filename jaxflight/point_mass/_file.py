@@ -25,11 +25,11 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from jaxflight._atomic import write_text
 
 FORMAT = "jaxflight.point_mass.calibration"
 VERSION = 2
@@ -55,30 +55,12 @@ def condition_record(params, altitude: float, airspeed: float, provenance: dict)
     }
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    umask = os.umask(0)
-    os.umask(umask)
-    os.fchmod(fd, 0o666 & ~umask)  # mkstemp makes the file private; give it the usual permissions
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def save_calibration(path, conditions: list[dict]) -> Path:
     """Write the calibration file (atomically) from :func:`condition_record` entries; returns the path."""
     path = Path(path)
     check_conditions(conditions, str(path))
     doc = {"format": FORMAT, "version": VERSION, "sha256": _digest(conditions), "conditions": conditions}
-    write_atomic(path, json.dumps(doc, indent=1))
+    write_text(path, json.dumps(doc, indent=1))
     return path
 
 

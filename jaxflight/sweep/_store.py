@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxflight._atomic import write_bytes
+
 FORMAT = "jaxflight-sweep/1"
 MANIFEST = "manifest.json"
 NOMINAL = "nominal.npz"
@@ -43,20 +45,6 @@ def chunk_path(out: Path, chunk: int) -> Path:
     return Path(out) / CHUNKS / f"chunk_{chunk:06d}.npz"
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    dir_fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dir_fd)
-    finally:
-        os.close(dir_fd)
-
-
 def npz_bytes(arrays: Mapping[str, np.ndarray]) -> bytes:
     """An uncompressed ``.npz`` of ``arrays`` (sorted by name) with fixed timestamps: same arrays, same bytes."""
     buf = io.BytesIO()
@@ -69,11 +57,11 @@ def npz_bytes(arrays: Mapping[str, np.ndarray]) -> bytes:
 
 
 def write_npz(path: Path, arrays: Mapping[str, np.ndarray]) -> None:
-    _atomic_write(Path(path), npz_bytes(arrays))
+    write_bytes(Path(path), npz_bytes(arrays))
 
 
 def write_json(path: Path, obj) -> None:
-    _atomic_write(Path(path), (json.dumps(obj, indent=1, sort_keys=True) + "\n").encode())
+    write_bytes(Path(path), (json.dumps(obj, indent=1, sort_keys=True) + "\n").encode())
 
 
 def read_manifest(out: Path) -> dict | None:
@@ -123,7 +111,7 @@ def open_folder(out: Path, manifest: dict, *, resume: bool, writer: bool) -> lis
                     f"{key.replace('_', '-')} (--samples {old['samples']} --chunk-size {old['chunk_size']}) or choose another folder"
                 )
         if writer:
-            for stale in (out / CHUNKS).glob(".chunk_*.tmp-*"):  # a killed run's partial write
+            for stale in (out / CHUNKS).glob(".chunk_*.tmp"):  # a killed run's partial write
                 stale.unlink()
         return done
     if out.exists() and (not out.is_dir() or any(out.iterdir())):

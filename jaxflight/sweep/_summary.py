@@ -20,6 +20,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
+from jaxflight._atomic import write_bytes
 from jaxflight.status import summary as status_summary
 from jaxflight.sweep import _store
 
@@ -77,7 +78,7 @@ def summarize(results: _store.Results) -> dict:
 def _png(fig: Figure, path: Path) -> None:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
-    _store._atomic_write(path, buf.getvalue())
+    write_bytes(path, buf.getvalue())
 
 
 def plot_endpoints(results: _store.Results, path: Path) -> None:

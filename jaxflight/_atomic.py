@@ -1,0 +1,47 @@
+"""Writing a file so that it is either the old one or the whole new one.
+
+Long jobs (sweeps, calibration) and the files users load (calibrations, gains)
+are written through a temporary file in the same folder, flushed to disk and
+renamed over the final name (``os.replace``, atomic on POSIX); the folder is
+synced too, so the rename survives a crash. A killed process leaves at worst a
+hidden ``.<name>.*.tmp`` file, never a half-written file under the real name.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+
+def write_bytes(path: str | Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (temporary file, fsync, rename, folder fsync).
+
+    The file gets the usual permissions (0666 less the umask), not the private
+    ones of a temporary file. On any error the temporary file is removed and
+    ``path`` is left as it was.
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    umask = os.umask(0)
+    os.umask(umask)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            os.fchmod(f.fileno(), 0o666 & ~umask)
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    dir_fd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)
+    finally:
+        os.close(dir_fd)
+
+
+def write_text(path: str | Path, text: str) -> None:
+    """:func:`write_bytes` of ``text`` in UTF-8."""
+    write_bytes(path, text.encode("utf-8"))

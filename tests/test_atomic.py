@@ -1,0 +1,28 @@
+"""The one atomic-write helper that every file jaxflight writes goes through."""
+
+import os
+import stat
+
+import pytest
+
+from jaxflight import _atomic
+
+
+def test_write_replaces_whole_and_leaves_no_temporary(tmp_path):
+    path = tmp_path / "out.json"
+    path.write_text("old")
+    _atomic.write_text(path, "new ünïcode")
+    assert path.read_text(encoding="utf-8") == "new ünïcode"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.json"]
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask  # not the temporary file's private 0600
+
+
+def test_failed_write_keeps_the_old_file(tmp_path):
+    path = tmp_path / "out.npz"
+    path.write_bytes(b"old")
+    with pytest.raises(TypeError):
+        _atomic.write_bytes(path, "not bytes")  # fails inside the write, after the temporary exists
+    assert path.read_bytes() == b"old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.npz"]
