@@ -9,25 +9,27 @@ hidden ``.<name>.*.tmp`` file, never a half-written file under the real name.
 
 from __future__ import annotations
 
+import io
 import os
 import tempfile
 from pathlib import Path
+
+_UMASK = os.umask(0)
+os.umask(_UMASK)  # read once: setting it to read it would race with files other threads create
 
 
 def write_bytes(path: str | Path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically (temporary file, fsync, rename, folder fsync).
 
-    The file gets the usual permissions (0666 less the umask), not the private
+    The file gets the usual permissions (0666 less the process's umask at import), not the private
     ones of a temporary file. On any error the temporary file is removed and
     ``path`` is left as it was.
     """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    umask = os.umask(0)
-    os.umask(umask)
     try:
         with os.fdopen(fd, "wb") as f:
-            os.fchmod(f.fileno(), 0o666 & ~umask)
+            os.fchmod(f.fileno(), 0o666 & ~_UMASK)
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
@@ -45,3 +47,11 @@ def write_bytes(path: str | Path, data: bytes) -> None:
 def write_text(path: str | Path, text: str) -> None:
     """:func:`write_bytes` of ``text`` in UTF-8."""
     write_bytes(path, text.encode("utf-8"))
+
+
+def write_figure(path: str | Path, fig, dpi: int) -> None:
+    """:func:`write_bytes` of a matplotlib figure, in the format of the file name's suffix."""
+    path = Path(path)
+    buf = io.BytesIO()
+    fig.savefig(buf, format=path.suffix.lstrip("."), dpi=dpi)
+    write_bytes(path, buf.getvalue())

@@ -164,9 +164,15 @@ def _run(data, checkpoint, **kw):
                                initial=initial, **kw)  # fmt: skip
 
 
+@pytest.fixture(scope="module")
+def tiny_calibration(tiny_data):
+    """The tiny calibration run whole, without checkpoints."""
+    return _run(tiny_data, None)
+
+
 @pytest.mark.slow
-def test_interrupted_calibration_resumes_to_the_same_result(tiny_data, tmp_path):
-    whole = _run(tiny_data, None)
+def test_interrupted_calibration_resumes_to_the_same_result(tiny_data, tiny_calibration, tmp_path):
+    whole = tiny_calibration
     ck = tmp_path / "ck.npz"
 
     def interrupt(i, n, loss):
@@ -216,6 +222,24 @@ def test_interrupted_calibration_resumes_to_the_same_result(tiny_data, tmp_path)
     with pytest.raises(ValueError, match="other arguments"):
         calibrate_condition(H, V, _fit.FitOptions(**{**TINY, "iterations": (1, 1)}), checkpoint=ck, data=tiny_data,
                             initial=pm.default_params(jnp.float64))  # fmt: skip
+
+
+@pytest.mark.slow
+def test_report_holds_the_figure_tables_and_json_of_the_run(tiny_calibration, tmp_path):
+    from jaxflight.calibrate._cli import write_report
+
+    c = tiny_calibration
+    folder = tmp_path / "report"
+    write_report(folder, [c], None, tmp_path / "cal.json")
+    assert sorted(p.name for p in folder.iterdir()) == ["loss.png", "report.json", "report.md"]  # no temporaries
+    assert (folder / "loss.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    md = (folder / "report.md").read_text()
+    assert "![loss history](loss.png)" in md and f"{c.loss['calibrated']['fit']:.4f}" in md
+    doc = json.loads((folder / "report.json").read_text())
+    (cond,) = doc["conditions"]
+    assert (cond["altitude_m"], cond["airspeed_m_s"]) == (H, V)
+    assert cond["tau_s"]["phi"] == float(c.params.tau_phi) and cond["cl_q"] == float(c.params.cl_q)
+    assert cond["cl_q_initial"] == 0.0 and "validation" not in doc
 
 
 # --------------------------------------------------------------------------- the calibration file

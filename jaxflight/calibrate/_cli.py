@@ -134,7 +134,7 @@ def write_report(folder: Path, results: list, validation: dict | None, calibrati
     import jax.numpy as jnp
 
     from jaxflight import point_mass as pm
-    from jaxflight._atomic import write_text
+    from jaxflight._atomic import write_figure, write_text
     from jaxflight.calibrate._validate import PAPER_MAX_HORIZONTAL_M
 
     folder.mkdir(parents=True, exist_ok=True)
@@ -148,7 +148,7 @@ def write_report(folder: Path, results: list, validation: dict | None, calibrati
     ax.set_ylabel("calibration loss")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(folder / "loss.png", dpi=100)
+    write_figure(folder / "loss.png", fig, dpi=100)
     plt.close(fig)
     md = ["# Point-mass calibration", "", f"Calibration file: `{calibration_file}`.", "", "![loss history](loss.png)", ""]
     doc: dict = {"calibration_file": str(calibration_file), "conditions": []}

@@ -11,7 +11,6 @@ min-max and 5-95 % bands over the samples, the median, and a few samples.
 
 from __future__ import annotations
 
-import io
 import math
 import warnings
 from pathlib import Path
@@ -20,7 +19,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
-from jaxflight._atomic import write_bytes
+from jaxflight._atomic import write_figure
 from jaxflight.status import summary as status_summary
 from jaxflight.sweep import _store
 
@@ -75,12 +74,6 @@ def summarize(results: _store.Results) -> dict:
     }  # fmt: skip
 
 
-def _png(fig: Figure, path: Path) -> None:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    write_bytes(path, buf.getvalue())
-
-
 def plot_endpoints(results: _store.Results, path: Path) -> None:
     """Scatter of the end points (east, north) with the 95 % ellipse."""
     fig = Figure(figsize=(6.4, 5.6))
@@ -107,7 +100,7 @@ def plot_endpoints(results: _store.Results, path: Path) -> None:
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title(f"{results.manifest['name']}: end points (touchdown or final)")
     ax.legend(loc="best", fontsize="small")
-    _png(fig, path)
+    write_figure(path, fig, dpi=110)
 
 
 def _nominal_end(nominal: dict) -> np.ndarray:
@@ -158,7 +151,7 @@ def plot_envelope(results: _store.Results, path: Path, examples: int = 8) -> Non
     axes[0].legend(loc="best", fontsize="small")
     axes[1].set_xlabel("time (s)")
     axes[0].set_title(f"{results.manifest['name']}: envelope of {results.samples:,} flights ({min(examples, results.samples)} shown)")
-    _png(fig, path)
+    write_figure(path, fig, dpi=110)
 
 
 def write_summary(out: Path, results: _store.Results) -> dict:
