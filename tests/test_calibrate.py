@@ -124,7 +124,7 @@ def tiny_data():
 def test_calibration_loss_gradient_matches_central_differences(tiny_data):
     options = _fit.FitOptions(**TINY)
     w = _fit.windows(tiny_data, options)
-    base = pm.default_params(jnp.float64).replace(cl_q=jnp.asarray(25.0))
+    base = pm.default_params(jnp.float64).replace(cl_q=jnp.asarray(25.0, jnp.float64))
     scales = jax.tree.map(jnp.asarray, {"V": 0.1, "gamma": 1e-3, "psi": 1e-3, "x": 0.3, "y": 0.3, "h": 0.3})
     rng = np.random.default_rng(0)
     theta = jax.tree.map(lambda a: jnp.asarray(1e-3 * rng.standard_normal(a.shape)), _fit.initial_theta((7, 7)))

@@ -133,7 +133,10 @@ def _residuals(params: pm.Params, w: Windows, save_every: int):
     """(windows, samples) residual pm - rb per channel, the course wrapped to (-pi, pi]."""
 
     def one(start, commands):
-        traj = pm.simulate(params, start, commands, dt=DT, save_every=save_every, checkpoint=None, check_envelope=False)
+        # "auto": segments of saved states recomputed in the backward pass, each step rematerialised.
+        # Against checkpoint=None (every step's intermediates stored), measured on the notebook's
+        # 24 windows of 2.5 s, float64: compile 36 -> 17 s, a gradient call 0.27 -> 0.14 s
+        traj = pm.simulate(params, start, commands, dt=DT, save_every=save_every, checkpoint="auto", check_envelope=False)
         return {k: getattr(traj.state, k) for k in CHANNELS}
 
     flown = jax.vmap(one)(w.start, w.commands)
@@ -221,11 +224,21 @@ def optimizer(options: FitOptions) -> optax.GradientTransformation:
     return optax.adam(options.learning_rate)
 
 
+def _loss_options(options: FitOptions) -> FitOptions:
+    """``options`` with the fields the loss does not read (the step counts, the learning rate) at their
+    defaults: the compiled loss is the same for every budget."""
+    return dataclasses.replace(options, iterations=FitOptions.iterations, learning_rate=FitOptions.learning_rate)
+
+
 @functools.partial(jax.jit, static_argnames="options")
+def _loss_and_grad(theta, base, w, weights, scales, options: FitOptions):
+    return jax.value_and_grad(calibration_loss)(theta, base, w, weights, scales, options)
+
+
 def loss_and_grad(theta, base, w, weights, scales, options: FitOptions):
     """(loss, gradient with respect to ``theta``) of :func:`calibration_loss`, compiled once per
-    window layout and options."""
-    return jax.value_and_grad(calibration_loss)(theta, base, w, weights, scales, options)
+    window layout and loss settings (not again for another number of steps or learning rate)."""
+    return _loss_and_grad(theta, base, w, weights, scales, _loss_options(options))
 
 
 @functools.partial(jax.jit, static_argnames="options")
