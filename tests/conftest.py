@@ -54,11 +54,11 @@ import pytest  # noqa: E402
 # 2-core machine, measured with --durations), handed out first so that no
 # worker is left with a long one at the end; the others follow in file order.
 LONGEST_FIRST = (
-    "test_sweep",  # ~330 s with its notebook, subprocess runs
-    "test_calibrate",  # ~250 s with its notebook
-    "test_simulate",  # ~320 s, many small F-16 tests
-    "test_point_mass",  # ~170 s
-    "test_study",  # ~100 s with its notebook
+    "test_sweep",  # ~250 s with its notebook, subprocess runs
+    "test_calibrate",  # ~180 s with its notebook
+    "test_simulate",  # ~140 s, many small F-16 tests
+    "test_point_mass",  # ~150 s
+    "test_study",  # ~95 s with its notebook
     "test_autopilot",
 )
 

@@ -140,9 +140,6 @@ def calibrate_condition(
     if initial is None:
         note("wind-tunnel initial guess")
         initial = _data.wind_tunnel_params(altitude, airspeed, taus)
-    w = _fit.windows(data, options)
-    rms0 = _fit.channel_rms(initial, w, options.save_every)
-    scales = jax.tree.map(jnp.asarray, _fit.scales_from(rms0))
     duration = float(data.time[-1])
     key = _key(altitude, airspeed, options, duration, data.names)
     theta = _fit.initial_theta(np.shape(initial.cl.values))
@@ -150,9 +147,12 @@ def calibrate_condition(
     opt_state = opt.init(theta)
     stage, done, history = 1, 0, []
     path = None if checkpoint is None else Path(checkpoint)
-    if path is not None and path.exists():
+    if path is not None and path.exists():  # before any compilation: a foreign checkpoint is refused at once
         stage, done, theta, opt_state, history = _load_checkpoint(path, key, (theta, opt_state))
         note(f"resuming from {path}: stage {stage}, step {done}")
+    w = _fit.windows(data, options)
+    rms0 = _fit.channel_rms(initial, w, options.save_every)
+    scales = jax.tree.map(jnp.asarray, _fit.scales_from(rms0))
     weights = {1: jnp.asarray(w.coordinated, jnp.float64), 2: jnp.ones(w.coordinated.shape, jnp.float64)}
     total = sum(options.iterations)
     while stage <= 2:
