@@ -89,7 +89,8 @@ def pytest_collection_modifyitems(config, items):
     """Groups for ``pytest -n auto --dist loadgroup`` (the README's command): a
     module's tests run on one worker, so its module fixtures are built once,
     and each notebook runs with the module of :data:`NOTEBOOK_GROUPS`. The
-    longest groups come first (a stable sort: a group's tests keep their order)."""
+    longest groups come first, and within a group a notebook after the module's tests (a
+    stable sort: a group's tests keep their order)."""
     for item in items:
         item.add_marker(pytest.mark.xdist_group(name=_group(item)))
-    items.sort(key=lambda item: _rank(_group(item)))
+    items.sort(key=lambda item: (_rank(_group(item)), item.module.__name__.endswith("test_notebooks")))
