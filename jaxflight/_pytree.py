@@ -11,8 +11,27 @@ import dataclasses
 from typing import Any, TypeVar
 
 import jax
+import jax.numpy as jnp
+import numpy as np
 
 T = TypeVar("T")
+
+
+def _like(old: Any, new: Any) -> Any:
+    """``new`` cast to the dtype of the array ``old`` where ``new`` is a Python number or a weakly
+    typed JAX array (``jnp.asarray(0.35)``) put in place of a floating-point array (or an int in place
+    of an integer one); anything else unchanged. A replaced field then has the dtype of the one it
+    replaces and no weak type, so that the copy compiles to the same program as the original
+    (``params.replace(xcg=0.35)`` does not compile the model again)."""
+    if isinstance(new, bool) or not isinstance(old, (jax.Array, np.ndarray)):
+        return new
+    number = isinstance(new, (int, float)) and not isinstance(new, np.generic)  # np.float64 is a float, with its own dtype
+    weak = number or (isinstance(new, jax.Array) and getattr(new, "weak_type", False))
+    if not weak:
+        return new
+    if jnp.issubdtype(old.dtype, jnp.floating) or (jnp.issubdtype(old.dtype, jnp.integer) and isinstance(new, int) and number):
+        return jnp.asarray(new, old.dtype)
+    return new
 
 
 def static(default: Any = dataclasses.MISSING, **kwargs: Any) -> Any:
@@ -32,7 +51,9 @@ def pytree_dataclass(cls: type[T]) -> type[T]:
     jax.tree_util.register_dataclass(cls, data_fields=data, meta_fields=meta)
 
     def replace(self: T, **changes: Any) -> T:
-        """A copy with the named fields replaced."""
+        """A copy with the named fields replaced (a Python number or weakly typed scalar in place of
+        an array takes that array's dtype)."""
+        changes = {name: _like(getattr(self, name, None), value) for name, value in changes.items()}
         return dataclasses.replace(self, **changes)
 
     cls.replace = replace  # type: ignore[attr-defined]
