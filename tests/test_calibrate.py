@@ -142,6 +142,11 @@ def test_calibration_loss_gradient_matches_central_differences(tiny_data):
         assert float(grad[name][index]) == pytest.approx(fd, rel=1e-5, abs=1e-7), (name, index)
     assert abs(float(grad["log_tau"][0])) > 1e-3  # the time constants are not invisible to the loss
     assert abs(float(grad["cl_q"])) > 1e-3  # nor the pitch-rate lift
+    # another budget and learning rate: the same loss, from the same compiled program
+    compiled = _fit._loss_and_grad._cache_size()
+    other = _fit.FitOptions(**{**TINY, "iterations": (7, 9), "learning_rate": 0.01})
+    assert float(_fit.loss_and_grad(theta, base, w, weights, scales, other)[0]) == loss(theta)
+    assert _fit._loss_and_grad._cache_size() == compiled
 
 
 def test_time_constants_stay_positive_and_options_are_checked():
