@@ -29,7 +29,7 @@ def _like(old: Any, new: Any) -> Any:
     weak = number or (isinstance(new, jax.Array) and getattr(new, "weak_type", False))
     if not weak:
         return new
-    if jnp.issubdtype(old.dtype, jnp.floating) or (jnp.issubdtype(old.dtype, jnp.integer) and isinstance(new, int) and number):
+    if jnp.issubdtype(old.dtype, jnp.floating) or (jnp.issubdtype(old.dtype, jnp.integer) and number and isinstance(new, int)):
         return jnp.asarray(new, old.dtype)
     return new
 

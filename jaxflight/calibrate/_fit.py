@@ -135,7 +135,8 @@ def _residuals(params: pm.Params, w: Windows, save_every: int):
     def one(start, commands):
         # "auto": segments of saved states recomputed in the backward pass, each step rematerialised.
         # Against checkpoint=None (every step's intermediates stored), measured on the notebook's
-        # 24 windows of 2.5 s, float64: compile 36 -> 17 s, a gradient call 0.27 -> 0.14 s
+        # 24 windows of 2.5 s, float64: compile 36 -> 17 s, a gradient call 0.27 -> 0.14 s; at the
+        # default 96 windows a whole calibration takes the same time (127 s against 126 s)
         traj = pm.simulate(params, start, commands, dt=DT, save_every=save_every, checkpoint="auto", check_envelope=False)
         return {k: getattr(traj.state, k) for k in CHANNELS}
 
