@@ -87,6 +87,22 @@ def test_pitch_rate_lift_guess_is_the_rigid_body_lift_per_pitch_rate_at_moment_b
     assert 15.0 < want < 35.0  # CZ_q about -30 per rad, less the elevator's share
 
 
+def test_fit_second_order_lag_recovers_the_time_constants_of_a_simulated_bank_step():
+    """The point-mass model's own second-order bank step (flown by RK4, not the closed form the fit
+    uses), from a banked start, is fitted back to its tau_phi and tau_phi_rate."""
+    base = pm.default_params(jnp.float64)
+    for tau, rate in ((0.45, 0.12), (0.3, 0.3)):
+        p = base.replace(tau_phi=jnp.asarray(tau), tau_phi_rate=jnp.asarray(rate))
+        trim = pm.trim(p, V, H)
+        traj = pm.simulate(p, trim.state, trim.command.replace(phi=jnp.asarray(0.8)), duration=5.0, dt=0.01)
+        t = np.concatenate([[-1.0], np.asarray(traj.time)]) + 1.0  # at rest until the step at 1 s
+        y = np.concatenate([[float(trim.state.phi)], np.asarray(traj.state.phi)])
+        got = _data.fit_second_order_lag(t, y, 1.0)
+        np.testing.assert_allclose(got, (tau, rate), rtol=0.01)
+    with pytest.raises(ValueError, match="does not move"):
+        _data.fit_second_order_lag(t, np.ones_like(t), 1.0)
+
+
 def test_fit_lag_recovers_a_first_order_time_constant():
     t = np.arange(0, 6.0, 0.01)
     for tau in (0.23, 0.4, 0.81):
@@ -124,7 +140,7 @@ def tiny_data():
 def test_calibration_loss_gradient_matches_central_differences(tiny_data):
     options = _fit.FitOptions(**TINY)
     w = _fit.windows(tiny_data, options)
-    base = pm.default_params(jnp.float64).replace(cl_q=jnp.asarray(25.0, jnp.float64))
+    base = pm.default_params(jnp.float64).replace(cl_q=jnp.asarray(25.0, jnp.float64), tau_phi_rate=jnp.asarray(0.15, jnp.float64))
     scales = jax.tree.map(jnp.asarray, {"V": 0.1, "gamma": 1e-3, "psi": 1e-3, "x": 0.3, "y": 0.3, "h": 0.3})
     rng = np.random.default_rng(0)
     theta = jax.tree.map(lambda a: jnp.asarray(1e-3 * rng.standard_normal(a.shape)), _fit.initial_theta((7, 7)))
@@ -135,13 +151,14 @@ def test_calibration_loss_gradient_matches_central_differences(tiny_data):
     eps = 1e-6
     # table values at and between breakpoints, the per-row corrections and the time constants
     for name, index in [("cl", (3, 3)), ("cl", (4, 3)), ("cd", (3, 4)), ("cc", (3, 5)), ("col_cl", (3,)), ("col_cc", (2,)),
-                        ("log_tau", (0,)), ("log_tau", (1,)), ("log_tau", (2,)), ("cl_q", ())]:  # fmt: skip
+                        ("log_tau", (0,)), ("log_tau", (1,)), ("log_tau", (2,)), ("cl_q", ()), ("log_tau_rate", ())]:  # fmt: skip
         plus = {**theta, name: theta[name].at[index].add(eps)}
         minus = {**theta, name: theta[name].at[index].add(-eps)}
         fd = (loss(plus) - loss(minus)) / (2 * eps)
         assert float(grad[name][index]) == pytest.approx(fd, rel=1e-5, abs=1e-7), (name, index)
     assert abs(float(grad["log_tau"][0])) > 1e-3  # the time constants are not invisible to the loss
     assert abs(float(grad["cl_q"])) > 1e-3  # nor the pitch-rate lift
+    assert abs(float(grad["log_tau_rate"])) > 1e-4  # nor the bank-rate lag
     # another budget and learning rate: the same loss, from the same compiled program
     compiled = _fit._loss_and_grad._cache_size()
     other = _fit.FitOptions(**{**TINY, "iterations": (7, 9), "learning_rate": 0.01})
@@ -162,9 +179,14 @@ def test_time_constants_stay_positive_and_options_are_checked():
 # --------------------------------------------------------------------------- checkpoint and resume
 
 
+def _guess():
+    # cl_q and a bank-rate lag as the wind-tunnel guess has them: the notebook's program structure,
+    # and both are fitted too
+    return pm.default_params(jnp.float64).replace(cl_q=jnp.asarray(0.0, jnp.float64), tau_phi_rate=jnp.asarray(0.1, jnp.float64))
+
+
 def _run(data, checkpoint, **kw):
-    # cl_q as the wind-tunnel guess has it: the notebook's program structure, and cl_q is fitted too
-    initial = pm.default_params(jnp.float64).replace(cl_q=jnp.asarray(0.0, jnp.float64))
+    initial = _guess()
     return calibrate_condition(H, V, _fit.FitOptions(**TINY), checkpoint=checkpoint, checkpoint_every=1, data=data,
                                initial=initial, **kw)  # fmt: skip
 
@@ -192,6 +214,7 @@ def test_interrupted_calibration_resumes_to_the_same_result(tiny_data, tiny_cali
     for name in ("cl", "cd", "cc"):
         np.testing.assert_array_equal(getattr(resumed.params, name).values, getattr(whole.params, name).values)
     assert float(resumed.params.tau_phi) == float(whole.params.tau_phi)
+    assert float(resumed.params.tau_phi_rate) == float(whole.params.tau_phi_rate) != 0.1
     assert float(resumed.params.cl_q) == float(whole.params.cl_q) != 0.0
     assert resumed.loss["calibrated"]["fit"] < resumed.loss["initial"]["fit"]
 
@@ -210,7 +233,9 @@ def test_interrupted_calibration_resumes_to_the_same_result(tiny_data, tiny_cali
             if i == 1:
                 os.kill(os.getpid(), signal.SIGKILL)
         calibrate_condition({H}, {V}, _fit.FitOptions(**{TINY!r}), checkpoint=sys.argv[2], checkpoint_every=1, data=data,
-                            initial=pm.default_params(jnp.float64).replace(cl_q=jnp.asarray(0.0, jnp.float64)), progress=kill)
+                            initial=pm.default_params(jnp.float64).replace(cl_q=jnp.asarray(0.0, jnp.float64),
+                                                                           tau_phi_rate=jnp.asarray(0.1, jnp.float64)),
+                            progress=kill)
     """)
     import pickle
 
@@ -226,7 +251,10 @@ def test_interrupted_calibration_resumes_to_the_same_result(tiny_data, tiny_cali
     # a checkpoint of other arguments is refused
     with pytest.raises(ValueError, match="other arguments"):
         calibrate_condition(H, V, _fit.FitOptions(**{**TINY, "iterations": (1, 1)}), checkpoint=ck, data=tiny_data,
-                            initial=pm.default_params(jnp.float64))  # fmt: skip
+                            initial=_guess())  # fmt: skip
+    # so is an initial guess of another bank response than the options name, before any work
+    with pytest.raises(ValueError, match="bank response"):
+        calibrate_condition(H, V, _fit.FitOptions(**TINY), data=tiny_data, initial=pm.default_params(jnp.float64))
 
 
 @pytest.mark.slow
@@ -245,6 +273,7 @@ def test_report_holds_the_figure_tables_and_json_of_the_run(tiny_calibration, tm
     assert (cond["altitude_m"], cond["airspeed_m_s"]) == (H, V)
     assert cond["tau_s"]["phi"] == float(c.params.tau_phi) and cond["cl_q"] == float(c.params.cl_q)
     assert cond["cl_q_initial"] == 0.0 and "validation" not in doc
+    assert cond["tau_s"]["phi_rate"] == float(c.params.tau_phi_rate) and "tau_phi_rate (s)" in md
 
 
 # --------------------------------------------------------------------------- the calibration file
@@ -265,6 +294,10 @@ def test_calibration_file_round_trip(tmp_path):
     assert q.cl_q is None  # none written, none read
     path = _file.save_calibration(tmp_path / "cal_q.json", [_record(p.replace(cl_q=jnp.asarray(21.5)))])
     assert float(pm.load_params(path).cl_q) == 21.5
+    assert pm.load_params(path).tau_phi_rate is None
+    path = _file.save_calibration(tmp_path / "cal_r.json", [_record(p.replace(tau_phi_rate=jnp.asarray(0.21)))])
+    assert json.loads(path.read_text())["version"] == 3
+    assert float(pm.load_params(path).tau_phi_rate) == 0.21
 
 
 SHIPPED_ALTITUDES = (1000.0, 3000.0, 5000.0, 7000.0, 9000.0)  # m
@@ -378,6 +411,13 @@ def test_corrupt_or_foreign_calibration_files_are_refused(tmp_path):
     cases["no cl_q"] = (json.dumps(no_cl_q), r"lacks \['cl_q'\]")  # version 2 files must say, null for none
     two = [_record(pm.default_params(jnp.float64), 1000.0), _record(pm.default_params(jnp.float64).replace(cl_q=jnp.asarray(20.0)), 2000.0)]
     cases["mixed cl_q"] = (json.dumps({**doc, "conditions": two}), "in every condition or in none")
+    for bad in (-0.2, 0.0, "0.2"):
+        bad_rate = json.loads(text)
+        bad_rate["conditions"][0]["tau_phi_rate_s"] = bad
+        cases[f"tau_phi_rate {bad!r}"] = (json.dumps(bad_rate), "tau_phi_rate_s must be a positive number")
+    no_rate = json.loads(text)
+    del no_rate["conditions"][0]["tau_phi_rate_s"]
+    cases["no tau_phi_rate_s"] = (json.dumps(no_rate), r"lacks \['tau_phi_rate_s'\]")  # version 3 files must say
     for label, (content, message) in cases.items():
         f = tmp_path / f"{label}.json"
         f.write_text(content)
@@ -387,16 +427,21 @@ def test_corrupt_or_foreign_calibration_files_are_refused(tmp_path):
         pm.load_params(tmp_path / "missing.json")
 
 
-def test_version_1_files_still_load_without_pitch_rate_lift(tmp_path):
-    """Files written before cl_q (version 1) are read, with no pitch-rate lift."""
-    rec = _record(pm.default_params(jnp.float64).replace(tau_beta=jnp.asarray(0.37)))
-    del rec["cl_q"]
+@pytest.mark.parametrize("version", [1, 2])
+def test_older_files_still_load(tmp_path, version):
+    """Files written before cl_q (version 1) and before tau_phi_rate_s (version 2) are read: no pitch-rate
+    lift (version 1) and the first-order bank lag (both)."""
+    rec = _record(pm.default_params(jnp.float64).replace(tau_beta=jnp.asarray(0.37), cl_q=jnp.asarray(22.0)))
+    del rec["tau_phi_rate_s"]
+    if version == 1:
+        del rec["cl_q"]
     conditions = [rec]
     digest = hashlib.sha256(json.dumps(conditions, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
-    path = tmp_path / "v1.json"
-    path.write_text(json.dumps({"format": _file.FORMAT, "version": 1, "sha256": digest, "conditions": conditions}))
+    path = tmp_path / f"v{version}.json"
+    path.write_text(json.dumps({"format": _file.FORMAT, "version": version, "sha256": digest, "conditions": conditions}))
     q = pm.load_params(path)
-    assert q.cl_q is None and float(q.tau_beta) == pytest.approx(0.37)
+    assert q.tau_phi_rate is None and float(q.tau_beta) == pytest.approx(0.37)
+    assert q.cl_q is None if version == 1 else float(q.cl_q) == 22.0
 
 
 def test_cli_refuses_a_missing_output_folder(tmp_path, capsys):

@@ -412,6 +412,46 @@ def test_lags_follow_their_commands(params):
     np.testing.assert_allclose(traj.state.beta, 0.05 * (1.0 - np.exp(-t / 0.4)), atol=1e-9)
 
 
+def test_second_order_bank_response_solves_its_linear_ode(params):
+    """With Params.tau_phi_rate the bank and bank rate follow phi' = r, r' = ((phi_c - phi) / tau_phi
+    - r) / tau_phi_rate: the solution by the matrix exponential (scipy), from the trim's bank at rest;
+    as tau_phi_rate -> 0 the response tends to Eq. (35)'s exponential."""
+    from scipy.linalg import expm
+
+    tau, rate, target = 0.45, 0.2, 0.6
+    p = params.replace(tau_phi_rate=jnp.asarray(rate))
+    trim = pm.trim(p, 200.0, 3000.0)
+    assert float(trim.state.phi_rate) == 0.0
+    first = pm.trim(params, 200.0, 3000.0)  # the bank response does not change a steady trim
+    np.testing.assert_allclose([float(trim.command.alpha), float(trim.state.phi)], [float(first.command.alpha), float(first.state.phi)], rtol=1e-12)
+    cmd = trim.command.replace(phi=jnp.asarray(target))
+    traj = pm.simulate(p, trim.state, cmd, duration=3.0, save_every=10)
+    a = np.array([[0.0, 1.0], [-1.0 / (tau * rate), -1.0 / rate]])
+    x0 = np.array([float(trim.state.phi) - target, 0.0])  # about the commanded bank
+    want = np.array([expm(a * t) @ x0 for t in np.asarray(traj.time)])
+    np.testing.assert_allclose(traj.state.phi, target + want[:, 0], atol=1e-8)
+    np.testing.assert_allclose(traj.state.phi_rate, want[:, 1], atol=1e-7)
+    # a small bank-rate lag: Eq. (35)'s lag, late by about tau_phi_rate
+    small = 0.002
+    fast = pm.simulate(params.replace(tau_phi_rate=jnp.asarray(small)), trim.state, cmd, duration=2.0, dt=0.0005, save_every=100)
+    t = np.asarray(fast.time)
+    lag = target + (float(trim.state.phi) - target) * np.exp(-t / tau)
+    assert np.max(np.abs(np.asarray(fast.state.phi) - lag)) < 1.5 * small / tau * abs(target - float(trim.state.phi))
+
+
+def test_bank_rate_state_and_params_must_agree(params):
+    trim = pm.trim(params, 200.0, 3000.0)
+    assert trim.state.phi_rate is None  # the paper's model has no bank-rate state
+    p = params.replace(tau_phi_rate=jnp.asarray(0.2))
+    with pytest.raises(ValueError, match="state.phi_rate is None"):
+        pm.simulate(p, trim.state, trim.command, duration=1.0)
+    with pytest.raises(ValueError, match="state.phi_rate is given"):
+        pm.derivatives(params, trim.state.replace(phi_rate=jnp.zeros(())), trim.command)
+    for bad in (0.0, -0.1, float("nan")):
+        with pytest.raises(ValueError, match="Params.tau_phi_rate must be a positive"):
+            params.replace(tau_phi_rate=jnp.asarray(bad)).check()
+
+
 def test_vmap_over_winds_commands_states_and_params(params):
     trim = pm.trim(params, 200.0, 3000.0)
     winds = Wind.constant(east=jnp.array([0.0, 10.0, -20.0]))

@@ -20,10 +20,12 @@ The paper's Sec. II hand loop, automated with ``jax.grad`` and optax:
 
 from jaxflight.calibrate._calibrate import Calibration, calibrate_condition
 from jaxflight.calibrate._data import (
+    BANK_RESPONSES,
     Member,
     TrainingData,
     design,
     fit_lag,
+    fit_second_order_lag,
     pitch_rate_lift,
     rigid_body_cl_q,
     static_coefficients,
@@ -36,8 +38,8 @@ from jaxflight.calibrate._fit import CHANNELS, FitOptions, Windows, apply, calib
 from jaxflight.calibrate._validate import HELD_OUT, PAPER_MAX_HORIZONTAL_M, validate
 
 __all__ = [
-    "CHANNELS", "Calibration", "FORMAT", "FitOptions", "HELD_OUT", "Member", "PAPER_MAX_HORIZONTAL_M", "TrainingData",
-    "VERSION", "Windows", "apply", "calibrate_condition", "calibration_loss", "condition_record", "design", "fit_lag",
+    "BANK_RESPONSES", "CHANNELS", "Calibration", "FORMAT", "FitOptions", "HELD_OUT", "Member", "PAPER_MAX_HORIZONTAL_M", "TrainingData",
+    "VERSION", "Windows", "apply", "calibrate_condition", "calibration_loss", "condition_record", "design", "fit_lag", "fit_second_order_lag",
     "initial_theta", "load_params", "loss_terms", "pitch_rate_lift", "read_calibration", "rigid_body_cl_q", "save_calibration",
     "static_coefficients",
     "step_taus", "training_data", "validate", "wind_tunnel_params", "windows",

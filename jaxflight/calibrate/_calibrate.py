@@ -122,12 +122,17 @@ def calibrate_condition(
         data: training data already flown (default: :func:`~jaxflight.calibrate.training_data`
             at the condition with ``duration`` and ``members``).
         initial: the initial guess (``point_mass.Params``; default :func:`~jaxflight.calibrate.wind_tunnel_params`
-            with the time constants of the data's step responses).
+            with the time constants of the data's step responses); its bank response must be the kind
+            ``options.bank_response`` names (``tau_phi_rate`` given for ``"second"``, None for ``"first"``).
     """
     _require_x64()
     t0 = time.perf_counter()
     options = (options or _fit.FitOptions()).check()
     note = note or (lambda _m: None)
+    if initial is not None and (initial.tau_phi_rate is None) != (options.bank_response == "first"):
+        have = "first-order (tau_phi_rate None)" if initial.tau_phi_rate is None else "second-order (tau_phi_rate given)"
+        raise ValueError(f"the initial guess has a {have} bank response, but FitOptions.bank_response is "
+                         f"{options.bank_response!r}: give an initial guess of that kind, or the matching bank_response")  # fmt: skip
     note(f"rigid-body training rollouts at {altitude:g} m, {airspeed:g} m/s")
     if data is None:
         data = _data.training_data(altitude, airspeed, duration=duration, members=members)
@@ -136,7 +141,7 @@ def calibrate_condition(
     if np.any(data.status != 0):
         bad = [n for n, s in zip(data.names, data.status) if s != 0]
         raise ValueError(f"training rollouts {bad} left the envelope at {altitude:g} m, {airspeed:g} m/s; choose another condition")
-    taus = _data.step_taus(data)
+    taus = _data.step_taus(data, options.bank_response)
     if initial is None:
         note("wind-tunnel initial guess")
         initial = _data.wind_tunnel_params(altitude, airspeed, taus)

@@ -46,6 +46,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--checkpoint", default=None, help="checkpoint file prefix (default <out>.checkpoint); reruns resume from it")
     p.add_argument("--checkpoint-every", type=_count, default=10, help="Adam steps between checkpoints (default 10)")
     p.add_argument("--duration", type=float, default=20.0, help="length of each training rollout, s (default 20)")
+    p.add_argument("--bank-response", choices=("second", "first"), default="second",
+                   help="point-mass bank response to fit: 'second' (the bank rate lags by a fitted tau_phi_rate; default) "
+                        "or 'first' (the paper's first-order lag, Eq. 35)")  # fmt: skip
     p.add_argument("--no-validation", action="store_true", help="skip the held-out maneuvers 1-3 (about a minute)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
@@ -68,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"jaxflight calibrate: the folder of {out} does not exist", file=sys.stderr)
         return 2
     report = Path(args.report) if args.report else out.with_name(out.stem + "-report")
-    options = _fit.FitOptions(iterations=tuple(args.iterations)).check()
+    options = _fit.FitOptions(iterations=tuple(args.iterations), bank_response=args.bank_response).check()
     conditions, results = [], []
     say = (lambda m: None) if args.quiet else (lambda m: tqdm.write(f"jaxflight calibrate: {m}", file=sys.stderr))
     for h in args.altitude:
@@ -103,7 +106,8 @@ def run(args: argparse.Namespace) -> int:
         for c in results:
             print(f"{c.altitude:g} m, {c.airspeed:g} m/s: loss {c.loss['initial']['fit']:.4f} -> {c.loss['calibrated']['fit']:.4f} "
                   f"in {c.seconds:.0f} s; tau alpha, beta, phi = {float(c.params.tau_alpha):.3f}, {float(c.params.tau_beta):.3f}, "
-                  f"{float(c.params.tau_phi):.3f} s")  # fmt: skip
+                  f"{float(c.params.tau_phi):.3f} s" + ("" if c.params.tau_phi_rate is None else
+                                                        f", bank-rate lag {float(c.params.tau_phi_rate):.3f} s"))  # fmt: skip
     print(f"Load with jaxflight.point_mass.load_params({str(out)!r}).")
     return 0
 
@@ -116,6 +120,14 @@ def validate_all(cal) -> dict:
     from jaxflight.calibrate._validate import validate
 
     return {"table1": validate(pm.default_params(jnp.float64)), "initial": validate(cal.initial), "calibrated": validate(cal.params)}
+
+
+def _taus(params) -> dict[str, float]:
+    """The time constants (s): alpha, beta, phi, and phi_rate where the bank response is second order."""
+    taus = {k: float(getattr(params, f"tau_{k}")) for k in ("alpha", "beta", "phi")}
+    if params.tau_phi_rate is not None:
+        taus["phi_rate"] = float(params.tau_phi_rate)
+    return taus
 
 
 def _markdown_table(values, alpha_deg, beta_deg, fmt="{:+.4f}") -> list[str]:
@@ -161,10 +173,15 @@ def write_report(folder: Path, results: list, validation: dict | None, calibrati
                "| channel | RMS residual, initial | calibrated |", "|---|---|---|"]  # fmt: skip
         for k, unit in (("V", "m/s"), ("gamma", "rad"), ("psi", "rad"), ("x", "m"), ("y", "m"), ("h", "m")):
             md.append(f"| {k} ({unit}) | {c.loss['initial']['rms'][k]:.4g} | {c.loss['calibrated']['rms'][k]:.4g} |")
-        taus = {k: float(getattr(c.params, f"tau_{k}")) for k in ("alpha", "beta", "phi")}
+        taus = _taus(c.params)
         md += ["", "| time constant | paper | rigid-body step response (initial) | calibrated | calibrated - paper |", "|---|---|---|---|---|"]
         for k in ("alpha", "beta", "phi"):
             md.append(f"| tau_{k} (s) | {PAPER_TAU_S[k]:.3f} | {c.step_taus[k]:.3f} | {taus[k]:.3f} | {taus[k] - PAPER_TAU_S[k]:+.3f} |")
+        if "phi_rate" in taus:
+            md.append(f"| tau_phi_rate (s) | - (first-order) | {c.step_taus['phi_rate']:.3f} | {taus['phi_rate']:.3f} | |")
+            md += ["", "Bank response (beyond the paper's first-order lag, Eq. 35): phi' = phi_rate, phi_rate' = "
+                   "((phi_c - phi) / tau_phi - phi_rate) / tau_phi_rate, fitted with the tables; the rigid body's bank step "
+                   "is fitted by it (initial guess) with tau_phi and tau_phi_rate together."]  # fmt: skip
         cl_q = None if c.params.cl_q is None else float(c.params.cl_q)
         rb_cl_q = None
         if cl_q is not None:
@@ -201,7 +218,7 @@ def write_report(folder: Path, results: list, validation: dict | None, calibrati
                                   "seconds": c.seconds})  # fmt: skip
     paper = next((c for c in results if (c.altitude, c.airspeed) == PAPER_CONDITION), None)
     if paper is not None:
-        doc["tau_s"] = {k: float(getattr(paper.params, f"tau_{k}")) for k in ("alpha", "beta", "phi")}
+        doc["tau_s"] = _taus(paper.params)
     if validation is not None:
         md += ["", "## Held-out maneuvers (never used in the fit)", "",
                "Horizontal distance between the rigid body and the point-mass model (m), maneuvers flown as in `jaxflight reproduce`.", "",

@@ -8,7 +8,10 @@ trim deflection for the flight condition) at every (alpha, beta) breakpoint,
 rotated to C_L, C_D, C_C by Eqs. (36)-(38); and tau_alpha, tau_beta, tau_phi
 fitted to the rigid body's closed-loop step responses (:func:`step_taus`).
 Beyond the paper the point-mass model has a pitch-rate lift derivative
-(``point_mass.Params.cl_q``); being a rate term, its static guess is 0.
+(``point_mass.Params.cl_q``); being a rate term, its static guess is 0. With
+a second-order bank response (``point_mass.Params.tau_phi_rate``, the
+default of ``jaxflight calibrate``) tau_phi and tau_phi_rate are fitted to
+the bank step together (:func:`fit_second_order_lag`).
 
 The training data (:func:`training_data`) are closed-loop rigid-body rollouts
 under a designed set of commands (:func:`design`): coordinated turns at
@@ -39,6 +42,9 @@ STEP_TIME = 1.0
 """s: when the first command step of each design member happens."""
 TAU_FIT_SPAN = 4.0
 """s after a step over which the first-order lag is fitted to the response."""
+BANK_RESPONSES = ("second", "first")
+"""The point-mass bank responses a calibration can fit: ``"second"`` (the bank rate lags the
+first-order law's by ``Params.tau_phi_rate``; the default) or ``"first"`` (the paper's Eq. 35)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -186,14 +192,45 @@ def fit_lag(t: np.ndarray, y: np.ndarray, t_step: float, span: float = TAU_FIT_S
     return float(taus[int(np.argmin(cost))])
 
 
-def step_taus(data: TrainingData) -> dict[str, float]:
-    """tau_alpha, tau_beta, tau_phi (s) from the rigid body's first command steps in ``data``."""
+def fit_second_order_lag(t: np.ndarray, y: np.ndarray, t_step: float, span: float = TAU_FIT_SPAN) -> tuple[float, float]:
+    """(tau, tau_rate) (s) of the second-order response y0 + A step(t - t_step) (:func:`jaxflight.point_mass.step_response`)
+    that fits ``y`` best (least squares in the time constants and the amplitude A) over ``span`` s
+    after the step at ``t_step`` (s), y0 the value at the step: a geometric grid (tau 0.05-3 s,
+    tau_rate 0.005-1.5 s, 1.7 % and 2.4 % apart), then one finer grid around its best point."""
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    inside = (t >= t_step - 1e-9) & (t <= t_step + span + 1e-9)
+    ti, dy = t[inside] - t_step, y[inside] - y[inside][0]
+    if np.max(np.abs(dy)) < 1e-9:
+        raise ValueError("fit_second_order_lag: the response does not move after the step")
+
+    def best(taus, rates):
+        cost = np.empty((taus.size, rates.size))
+        for j, r in enumerate(rates):
+            basis = pm.step_response(ti[None, :], taus[:, None], r)
+            amplitude = basis @ dy / np.sum(basis**2, axis=1)
+            cost[:, j] = np.sum((dy[None, :] - amplitude[:, None] * basis) ** 2, axis=1)
+        i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
+        return float(taus[i]), float(rates[j])
+
+    tau, rate = best(np.geomspace(0.05, 3.0, 240), np.geomspace(0.005, 1.5, 240))
+    return best(np.geomspace(tau / 1.02, tau * 1.02, 41), np.geomspace(rate / 1.03, rate * 1.03, 41))
+
+
+def step_taus(data: TrainingData, bank_response: str = "first") -> dict[str, float]:
+    """tau_alpha, tau_beta, tau_phi (s) from the rigid body's first command steps in ``data``: each a
+    first-order lag (:func:`fit_lag`), or with ``bank_response="second"`` tau_phi and ``phi_rate``
+    (tau_phi_rate) of a second-order bank response (:func:`fit_second_order_lag`)."""
+    if bank_response not in BANK_RESPONSES:
+        raise ValueError(f"bank_response must be one of {', '.join(BANK_RESPONSES)}, got {bank_response!r}")
     out = {}
     for name, (member, field) in TAU_STEPS.items():
         if member not in data.names:
             raise ValueError(f"step_taus: the training data lack the design member {member!r} ({name} step)")
         k = data.names.index(member)
-        out[name] = fit_lag(data.time, data.path[field][k], STEP_TIME)
+        if name == "phi" and bank_response == "second":
+            out["phi"], out["phi_rate"] = fit_second_order_lag(data.time, data.path[field][k], STEP_TIME)
+        else:
+            out[name] = fit_lag(data.time, data.path[field][k], STEP_TIME)
     return out
 
 
@@ -231,8 +268,9 @@ def static_coefficients(rb_params, elevator: float, altitude: float, airspeed: f
 
 def tables_params(cl, cd, cc, alpha_bp, beta_bp, taus: dict[str, float], cl_q: float | None = None) -> pm.Params:
     """Point-mass params (float64) with these C_L, C_D, C_C arrays over the breakpoints (rad),
-    time constants (s, keys alpha, beta, phi) and pitch-rate lift derivative ``cl_q`` (None: none);
-    everything else from :func:`point_mass.default_params`."""
+    time constants (s, keys alpha, beta, phi, and phi_rate for a second-order bank response) and
+    pitch-rate lift derivative ``cl_q`` (None: none); everything else from
+    :func:`point_mass.default_params`."""
     base = pm.default_params(jnp.float64)
     ax, bx = Axis(tuple(float(a) for a in alpha_bp), "alpha_eff"), Axis(tuple(float(b) for b in beta_bp), "beta_eff")
     table = lambda v: Table2D(values=jnp.asarray(v, jnp.float64), row_axis=ax, col_axis=bx)  # noqa: E731
@@ -240,6 +278,7 @@ def tables_params(cl, cd, cc, alpha_bp, beta_bp, taus: dict[str, float], cl_q: f
         cl=table(cl), cd=table(cd), cc=table(cc), tau_alpha=jnp.asarray(taus["alpha"], jnp.float64),
         tau_beta=jnp.asarray(taus["beta"], jnp.float64), tau_phi=jnp.asarray(taus["phi"], jnp.float64),
         cl_q=None if cl_q is None else jnp.asarray(cl_q, jnp.float64),
+        tau_phi_rate=None if taus.get("phi_rate") is None else jnp.asarray(taus["phi_rate"], jnp.float64),
     ).check()  # fmt: skip
 
 
@@ -269,7 +308,8 @@ def rigid_body_cl_q(altitude: float, airspeed: float) -> float:
 def wind_tunnel_params(altitude: float, airspeed: float, taus: dict[str, float]) -> pm.Params:
     """The paper's step 1: the F-16's static coefficients at its trim elevator for the condition
     (m, m/s), over Table 1's alpha and beta breakpoints, rotated to C_L, C_D, C_C (Eqs. 36-38), with
-    the time constants ``taus`` (s; from :func:`step_taus`) and, beyond the paper, a pitch-rate
+    the time constants ``taus`` (s; from :func:`step_taus`; with a ``phi_rate`` key, a second-order
+    bank response) and, beyond the paper, a pitch-rate
     lift derivative ``cl_q`` of 0: static coefficients have no rates, so the fit finds it from the
     trajectories (:func:`pitch_rate_lift` gives the rigid body's own, to compare with)."""
     rb_params = f16.default_params(jnp.float64)

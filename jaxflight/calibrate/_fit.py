@@ -19,8 +19,10 @@ exp(log tau) (always positive). Stages as the paper's: (1) coordinated
 windows only, the time constants and a correction of the beta = 0 column (the
 same alpha-wise correction applied across beta, keeping the wind-tunnel beta
 shape); (2) every window, every table value and the time constants. Both
-stages also fit the pitch-rate lift derivative cl_q (beyond the paper; see
-``point_mass.Params.cl_q``), where the initial guess has one.
+stages also fit the pitch-rate lift derivative cl_q and the bank-rate lag
+tau_phi_rate (beyond the paper; see ``point_mass.Params``), where the initial
+guess has them; the windows of a second-order bank response start from the
+rigid body's bank rate (central differences of its recorded bank angle).
 Optimised with optax Adam, float64, deterministic.
 """
 
@@ -36,7 +38,7 @@ import optax
 
 from jaxflight import point_mass as pm
 from jaxflight._pytree import pytree_dataclass
-from jaxflight.calibrate._data import DT, TrainingData
+from jaxflight.calibrate._data import BANK_RESPONSES, DT, TrainingData
 
 CHANNELS = ("V", "gamma", "psi", "x", "y", "h")
 SCALE_FLOORS = {"V": 0.05, "gamma": 2e-4, "psi": 2e-4, "x": 0.2, "y": 0.2, "h": 0.2}
@@ -61,6 +63,9 @@ class FitOptions:
         learning_rate: Adam step size (coefficient units per step).
         smoothness: weight of the squared second differences of the table corrections.
         ridge: weight of the squared table corrections.
+        bank_response: ``"second"`` (the point mass's bank rate lags by a fitted
+            ``Params.tau_phi_rate``) or ``"first"`` (the paper's first-order bank lag);
+            see :data:`~jaxflight.calibrate.BANK_RESPONSES`.
     """
 
     window: float = 2.5
@@ -69,6 +74,7 @@ class FitOptions:
     learning_rate: float = 2e-3
     smoothness: float = 30.0
     ridge: float = 1.0
+    bank_response: str = "second"
 
     def check(self) -> "FitOptions":
         steps = self.window / DT
@@ -84,6 +90,8 @@ class FitOptions:
         for name in ("smoothness", "ridge"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be non-negative, got {getattr(self, name)!r}")
+        if self.bank_response not in BANK_RESPONSES:
+            raise ValueError(f"bank_response must be one of {', '.join(BANK_RESPONSES)}, got {self.bank_response!r}")
         return self
 
 
@@ -115,6 +123,8 @@ def windows(data: TrainingData, options: FitOptions) -> Windows:
     p, c = data.path, data.commands
     f64 = lambda a: jnp.asarray(a, jnp.float64)  # noqa: E731
     start = pm.State(**{k: f64(p[k][mi, si]) for k in ("V", "gamma", "psi", "x", "y", "h", "alpha", "beta", "phi", "power")})
+    if options.bank_response == "second":  # the rigid body's bank rate, by central differences (one-sided at the ends)
+        start = start.replace(phi_rate=f64(np.gradient(np.asarray(p["phi"], float), DT, axis=1)[mi, si]))
     steps = si[:, None] + np.arange(n)[None, :]
     commands = pm.Command(*(f64(c[k][mi[:, None], steps]) for k in ("alpha", "beta", "phi", "thrust")))
     saved = si[:, None] + np.arange(0, n + 1, options.save_every)[None, :]
@@ -169,25 +179,28 @@ def _second_differences(c):
 
 
 STAGE_MASKS = {
-    1: {"col_cl": 1.0, "col_cd": 1.0, "col_cc": 1.0, "cl": 0.0, "cd": 0.0, "cc": 0.0, "log_tau": 1.0, "cl_q": 1.0},
-    2: {"col_cl": 0.0, "col_cd": 0.0, "col_cc": 0.0, "cl": 1.0, "cd": 1.0, "cc": 1.0, "log_tau": 1.0, "cl_q": 1.0},
+    1: {"col_cl": 1.0, "col_cd": 1.0, "col_cc": 1.0, "cl": 0.0, "cd": 0.0, "cc": 0.0, "log_tau": 1.0, "cl_q": 1.0,
+        "log_tau_rate": 1.0},
+    2: {"col_cl": 0.0, "col_cd": 0.0, "col_cc": 0.0, "cl": 1.0, "cd": 1.0, "cc": 1.0, "log_tau": 1.0, "cl_q": 1.0,
+        "log_tau_rate": 1.0},
 }
 """Which parameters each stage moves (1 free, 0 held)."""
 
 
 def initial_theta(shape: tuple[int, int]) -> dict:
     """Zero parameters: per-row (``col_*``, stage 1) and per-value (stage 2) table corrections, log
-    time constants and the pitch-rate lift correction."""
+    time constants, the pitch-rate lift correction and the log bank-rate lag."""
     z = jnp.zeros(shape, jnp.float64)
     return {"col_cl": z[:, 0], "col_cd": z[:, 0], "col_cc": z[:, 0], "cl": z, "cd": z, "cc": z,
-            "log_tau": jnp.zeros(3, jnp.float64), "cl_q": jnp.zeros((), jnp.float64)}  # fmt: skip
+            "log_tau": jnp.zeros(3, jnp.float64), "cl_q": jnp.zeros((), jnp.float64),
+            "log_tau_rate": jnp.zeros((), jnp.float64)}  # fmt: skip
 
 
 def apply(theta: dict, base: pm.Params) -> pm.Params:
     """``base`` (the initial guess) with the corrections ``theta``: each table plus its per-row
     correction (the same across beta) plus its per-value correction, each time constant times
-    exp(TAU_STEP * log_tau), the pitch-rate lift derivative plus CL_Q_STEP * cl_q (where ``base``
-    has one)."""
+    exp(TAU_STEP * log_tau), the pitch-rate lift derivative plus CL_Q_STEP * cl_q and the bank-rate
+    lag times exp(TAU_STEP * log_tau_rate) (where ``base`` has them)."""
 
     def corrected(table, name):
         return table.replace(values=table.values + TABLE_STEP * (theta["col_" + name][:, None] + theta[name]))
@@ -197,6 +210,7 @@ def apply(theta: dict, base: pm.Params) -> pm.Params:
         cl=corrected(base.cl, "cl"), cd=corrected(base.cd, "cd"), cc=corrected(base.cc, "cc"),
         tau_alpha=base.tau_alpha * tau[0], tau_beta=base.tau_beta * tau[1], tau_phi=base.tau_phi * tau[2],
         cl_q=None if base.cl_q is None else base.cl_q + CL_Q_STEP * theta["cl_q"],
+        tau_phi_rate=None if base.tau_phi_rate is None else base.tau_phi_rate * jnp.exp(TAU_STEP * theta["log_tau_rate"]),
     )  # fmt: skip
 
 

@@ -2,16 +2,18 @@
 
 A JSON document::
 
-    {"format": "jaxflight.point_mass.calibration", "version": 2,
+    {"format": "jaxflight.point_mass.calibration", "version": 3,
      "sha256": <hex digest of the canonical JSON of "conditions">,
      "conditions": [{"altitude_m", "airspeed_m_s", "alpha_eff_rad": [...], "beta_eff_rad": [...],
                      "cl": [[...]], "cd": [[...]], "cc": [[...]],
                      "tau_s": {"alpha", "beta", "phi"}, "cl_q": <number or null>,
-                     "provenance": {...}}, ...]}
+                     "tau_phi_rate_s": <number or null>, "provenance": {...}}, ...]}
 
-``cl_q`` (version 2) is the pitch-rate lift derivative (``Params.cl_q``;
-null: none), the same kind in every condition of a file. Version 1 files,
-which have no ``cl_q``, are still read (as null).
+``cl_q`` (from version 2) is the pitch-rate lift derivative (``Params.cl_q``;
+null: none) and ``tau_phi_rate_s`` (version 3) the time constant (s) of the
+second-order bank response (``Params.tau_phi_rate``; null: the paper's
+first-order lag), each of the same kind in every condition of a file.
+Version 1 and 2 files, which lack them, are still read (as null).
 
 Several conditions on a rectangular altitude x airspeed grid form a schedule
 that :func:`load_params` interpolates (bilinearly, clamped at the grid's
@@ -32,8 +34,11 @@ import numpy as np
 from jaxflight._atomic import write_text
 
 FORMAT = "jaxflight.point_mass.calibration"
-VERSION = 2
-READS_VERSIONS = (1, 2)
+VERSION = 3
+READS_VERSIONS = (1, 2, 3)
+_OPTIONAL = {"cl_q": (2, "cl_q must be a finite number (lift per unit chord q / (2 V_a))"),
+             "tau_phi_rate_s": (3, "tau_phi_rate_s must be a positive number of seconds")}
+"""Optional numbers of a condition: the file version that has them (null: not in the model), and what they must be."""
 _FIELDS = ("altitude_m", "airspeed_m_s", "alpha_eff_rad", "beta_eff_rad", "cl", "cd", "cc", "tau_s", "provenance")
 
 
@@ -51,6 +56,7 @@ def condition_record(params, altitude: float, airspeed: float, provenance: dict)
         **{n: np.asarray(getattr(params, n).values, float).tolist() for n in ("cl", "cd", "cc")},
         "tau_s": {"alpha": float(params.tau_alpha), "beta": float(params.tau_beta), "phi": float(params.tau_phi)},
         "cl_q": None if params.cl_q is None else float(params.cl_q),
+        "tau_phi_rate_s": None if params.tau_phi_rate is None else float(params.tau_phi_rate),
         "provenance": provenance,
     }
 
@@ -69,8 +75,8 @@ def check_conditions(conditions, where: str, version: int = VERSION) -> None:
     file of ``version``)."""
     if not isinstance(conditions, list) or not conditions:
         raise ValueError(f"{where}: 'conditions' must be a non-empty list of calibrated flight conditions")
-    fields = _FIELDS if version == 1 else (*_FIELDS, "cl_q")
-    axes, has_cl_q = None, set()
+    fields = (*_FIELDS, *(k for k, (since, _) in _OPTIONAL.items() if version >= since))
+    axes, given = None, {k: set() for k in _OPTIONAL}
     for i, c in enumerate(conditions):
         label = f"{where}: condition {i}"
         if not isinstance(c, dict):
@@ -97,12 +103,14 @@ def check_conditions(conditions, where: str, version: int = VERSION) -> None:
                 raise ValueError(f"{label}: tau_s.{k} must be a positive number of seconds, got {t!r}")
         if not (np.isfinite(h) and np.isfinite(v) and v > 0):
             raise ValueError(f"{label}: altitude_m and airspeed_m_s must be finite (airspeed positive)")
-        cl_q = c.get("cl_q")
-        if cl_q is not None and (isinstance(cl_q, bool) or not isinstance(cl_q, (int, float)) or not np.isfinite(cl_q)):
-            raise ValueError(f"{label}: cl_q must be a finite number (lift per unit chord q / (2 V_a)) or null, got {cl_q!r}")
-        has_cl_q.add(cl_q is not None)
-        if len(has_cl_q) > 1:
-            raise ValueError(f"{label}: cl_q must be given in every condition or in none")
+        for k, (_, what) in _OPTIONAL.items():
+            x = c.get(k)
+            bad = x is not None and (isinstance(x, bool) or not isinstance(x, (int, float)) or not np.isfinite(x))
+            if bad or (k == "tau_phi_rate_s" and x is not None and not x > 0):
+                raise ValueError(f"{label}: {what} or null, got {x!r}")
+            given[k].add(x is not None)
+            if len(given[k]) > 1:
+                raise ValueError(f"{label}: {k} must be given in every condition or in none")
         if axes is None:
             axes = (a, b)
         elif not (np.array_equal(axes[0], a) and np.array_equal(axes[1], b)):
@@ -210,9 +218,9 @@ def _params_from(doc: dict, where: str, altitude, airspeed, dtype, refuse_outsid
     bx = Axis(tuple(first["beta_eff_rad"]), "beta_eff")
     table = lambda n: Table2D(values=jnp.asarray(mix(lambda c: c[n]), dtype), row_axis=ax, col_axis=bx)  # noqa: E731
     tau = lambda k: jnp.asarray(mix(lambda c: c["tau_s"][k]), dtype)  # noqa: E731
-    cl_q = None if first.get("cl_q") is None else jnp.asarray(mix(lambda c: c["cl_q"]), dtype)
+    optional = lambda k: None if first.get(k) is None else jnp.asarray(mix(lambda c: c[k]), dtype)  # noqa: E731
     return base.replace(cl=table("cl"), cd=table("cd"), cc=table("cc"), tau_alpha=tau("alpha"), tau_beta=tau("beta"),
-                        tau_phi=tau("phi"), cl_q=cl_q).check()  # fmt: skip
+                        tau_phi=tau("phi"), cl_q=optional("cl_q"), tau_phi_rate=optional("tau_phi_rate_s")).check()  # fmt: skip
 
 
 SHIPPED_CALIBRATION = "point_mass_calibration.json"

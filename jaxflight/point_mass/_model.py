@@ -34,6 +34,17 @@ which depends on the lift itself and is solved for, plus alpha'). In a turn
 the rigid body gets lift from its pitch rate (CZ_q) and from the elevator
 that balances its pitch damping; a table over (alpha_eff, beta_eff) alone
 cannot tell that from lift due to alpha.
+
+Beyond the paper, optionally (``Params.tau_phi_rate``, fitted by ``jaxflight
+calibrate``): a second-order bank response. The bank rate ``State.phi_rate``
+becomes a state that lags the first-order law's rate by tau_phi_rate,
+
+    phi' = phi_rate,  phi_rate' = ((phi_c - phi) / tau_phi - phi_rate) / tau_phi_rate
+
+which is Eq. (35) as tau_phi_rate -> 0. The rigid body's closed bank loop
+(actuator, roll mode, autopilot) starts a roll later and finishes it sooner
+than a first-order lag; in turns flown at a held alpha the difference tilts
+the lift at other times and the altitudes part (maneuver 1).
 """
 
 from __future__ import annotations
@@ -79,6 +90,10 @@ class State:
         phi: bank angle of the wind axes about the inertial velocity (rad),
             positive right wing down.
         power: engine power state (percent, 0-100; afterburner from 50).
+        phi_rate: bank rate phi' (rad/s), the state of the second-order bank
+            response (``Params.tau_phi_rate``); ``None`` (the default) with
+            the paper's first-order bank lag, which has no such state.
+            :func:`~jaxflight.point_mass.trim` sets it to match the params.
     """
 
     V: jnp.ndarray
@@ -91,6 +106,7 @@ class State:
     beta: jnp.ndarray
     phi: jnp.ndarray
     power: jnp.ndarray
+    phi_rate: jnp.ndarray | None = None
 
 
 @pytree_dataclass
@@ -256,6 +272,8 @@ def _check(params: Params, state: State, command: Command) -> None:
         if not isinstance(obj, cls):
             raise TypeError(f"{arg} must be jaxflight.point_mass.{cls.__name__}, got {type(obj).__name__}")
         for name, leaf in obj.__dict__.items():
+            if leaf is None:  # an optional field left out (State.phi_rate)
+                continue
             shape = jnp.shape(leaf)
             if shape != ():
                 raise ValueError(f"{arg}.{name} must be a scalar for one aircraft, got shape {shape}; batch aircraft with jax.vmap")
@@ -265,12 +283,55 @@ def _check(params: Params, state: State, command: Command) -> None:
             value = concrete(leaf)
             if value is not None and not np.all(np.isfinite(value)):
                 raise ValueError(f"{arg}.{name} is {float(value)!r}; every field must be finite")
+    check_bank_state(params, state)
     speed = concrete(state.V)
     if speed is not None and speed < MIN_AIRSPEED:
         raise ValueError(
             f"state.V = {float(speed):g} m/s is below {MIN_AIRSPEED:g} m/s: the point-mass model divides by the speed "
             "and its tables hold for flight, not for standing still"
         )
+
+
+def check_bank_state(params: Params, state: State) -> None:
+    """``ValueError`` unless ``state.phi_rate`` is given exactly when the params' bank response is
+    second order (``Params.tau_phi_rate``); the two must come together."""
+    if params.tau_phi_rate is not None and state.phi_rate is None:
+        raise ValueError(
+            "state.phi_rate is None, but these params have a second-order bank response (Params.tau_phi_rate): "
+            "give the bank rate (rad/s; 0 in steady flight), e.g. from point_mass.trim with the same params"
+        )
+    if params.tau_phi_rate is None and state.phi_rate is not None:
+        raise ValueError(
+            "state.phi_rate is given, but these params have the paper's first-order bank lag (Params.tau_phi_rate "
+            "None), which has no bank-rate state: leave phi_rate None (state.replace(phi_rate=None))"
+        )
+
+
+def step_response(t, tau, tau_rate=None) -> np.ndarray:
+    """The unit step response from rest of the model's lags at times ``t`` >= 0 (s) after the step
+    (NumPy; arrays broadcast): the first-order lag of Eqs. (33)-(35), 1 - exp(-t / tau), or with
+    ``tau_rate`` (s) the second-order bank response (``Params.tau_phi_rate``): with s1, s2 the roots
+    of tau tau_rate s^2 + tau s + 1, 1 + (s2 e^(s1 t) - s1 e^(s2 t)) / (s1 - s2) (the critically
+    damped limit 1 - (1 - s t) e^(s t) where the roots meet)."""
+    if tau_rate is None:
+        return 1.0 - np.exp(-np.asarray(t, float) / np.asarray(tau, float))
+    t, tau, tau_rate = np.broadcast_arrays(np.asarray(t, float), np.asarray(tau, float), np.asarray(tau_rate, float))
+    root = np.sqrt((tau**2 - 4.0 * tau * tau_rate).astype(complex))
+    s1, s2 = (-tau + root) / (2.0 * tau * tau_rate), (-tau - root) / (2.0 * tau * tau_rate)
+    close = np.abs(s1 - s2) < 1e-6 * np.abs(s1)
+    gap = np.where(close, 1.0, s1 - s2)
+    general = 1.0 + (s2 * np.exp(s1 * t) - s1 * np.exp(s2 * t)) / gap
+    critical = 1.0 - (1.0 - s1 * t) * np.exp(s1 * t)
+    return np.real(np.where(close, critical, general))
+
+
+def _bank_rates(params: Params, state: State, command: Command):
+    """(phi', phi_rate') of the bank response: Eq. (35), or the second-order response whose
+    bank rate lags Eq. (35)'s by tau_phi_rate (phi_rate' None for the first-order lag)."""
+    demand = (command.phi - state.phi) * (1.0 / params.tau_phi)  # (35)
+    if params.tau_phi_rate is None:
+        return demand, None
+    return state.phi_rate, (demand - state.phi_rate) * (1.0 / params.tau_phi_rate)
 
 
 def _derivatives(params: Params, state: State, command: Command, wind: Wind, t):
@@ -293,14 +354,17 @@ def _derivatives(params: Params, state: State, command: Command, wind: Wind, t):
     gamma_dot = (lift_side * inv_m - g * cg) * inv_v  # (14)
     turn = thrust * (sf * sa - cf * ca * sb) + air.lift_prime * sf - air.side_prime * cf
     psi_dot = turn * inv_m * safe_divide(inv_v, cg)  # (15)
-    dstate = State(*materialize(
+    phi_dot, phi_rate_dot = _bank_rates(params, state, command)
+    rates = materialize(
         v_dot, gamma_dot, psi_dot,
         v * cg * trig.cp, v * cg * trig.sp, v * sg,  # (16)-(18)
         alpha_dot,  # (33)-(35)
         (command.beta - state.beta) * (1.0 / params.tau_beta),
-        (command.phi - state.phi) * (1.0 / params.tau_phi),
+        phi_dot,
         power_dot,
-    ))  # fmt: skip
+        *(() if phi_rate_dot is None else (phi_rate_dot,)),
+    )  # fmt: skip
+    dstate = State(*rates[:10], phi_rate=rates[10] if phi_rate_dot is not None else None)
     return dstate, (trig, air, thrust)
 
 

@@ -62,6 +62,12 @@ class Params:
             |cl_q| above :data:`MAX_CL_Q`.
         chord: mean aerodynamic chord (m), the rigid-body F-16's; used only
             with ``cl_q``.
+        tau_phi_rate: optional time constant (s) of a second-order bank
+            response, beyond the paper's model: the bank rate lags the rate
+            of Eq. (35), (phi_c - phi) / tau_phi, by tau_phi_rate
+            (``State.phi_rate`` is then a state; see
+            :mod:`jaxflight.point_mass`). ``None`` (the default and the
+            paper's model): the first-order bank lag.
         atmosphere: static name, ``"stevens_lewis"`` or ``"isa1976"``.
     """
 
@@ -77,6 +83,7 @@ class Params:
     engine: EngineParams
     cl_q: jnp.ndarray | None = None
     chord: jnp.ndarray | None = None
+    tau_phi_rate: jnp.ndarray | None = None
     atmosphere: str = static(default=atmosphere.STEVENS_LEWIS)
 
     def coefficients(self) -> Table2D:
@@ -102,7 +109,8 @@ class Params:
                 )
         if not (self.cl.row_axis == self.cd.row_axis == self.cc.row_axis and self.cl.col_axis == self.cd.col_axis == self.cc.col_axis):
             raise ValueError("Params.cl, cd and cc must share their alpha_eff and beta_eff breakpoints")
-        for name in (*TAU_NAMES, "mass", "wing_area", "g"):
+        optional = ("tau_phi_rate",) if self.tau_phi_rate is not None else ()
+        for name in (*TAU_NAMES, *optional, "mass", "wing_area", "g"):
             value = getattr(self, name)
             if jnp.shape(value) != ():
                 raise ValueError(f"Params.{name} must be a scalar, got shape {jnp.shape(value)}; batch params with jax.vmap")

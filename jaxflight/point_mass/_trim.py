@@ -78,7 +78,8 @@ def _air_state(params: Params, z, condition, bank_given: bool):
     levels = _engine.thrust_levels(params.engine, altitude, airspeed / atm.speed_of_sound)
     power = _engine.power_at(levels, thrust, limit=False)
     zero = jnp.zeros_like(airspeed)
-    state = State(V=airspeed, gamma=gamma, psi=heading, x=zero, y=zero, h=altitude, alpha=alpha, beta=sideslip, phi=phi, power=power)
+    state = State(V=airspeed, gamma=gamma, psi=heading, x=zero, y=zero, h=altitude, alpha=alpha, beta=sideslip, phi=phi, power=power,
+                  phi_rate=None if params.tau_phi_rate is None else zero)  # fmt: skip
     return state, Command(alpha=alpha, beta=sideslip, phi=phi, thrust=thrust)
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 
-def step_metrics(t: np.ndarray, y: np.ndarray, t_step: float, target: float, *, tau: float | None = None,
+def step_metrics(t: np.ndarray, y: np.ndarray, t_step: float, target: float, *, tau=None,
                  band: float = 0.02) -> dict[str, float]:  # fmt: skip
     """Figures of a step response ``y(t)`` to a step at ``t_step`` (s) towards ``target``.
 
@@ -23,8 +23,11 @@ def step_metrics(t: np.ndarray, y: np.ndarray, t_step: float, target: float, *, 
         steady_state_error_pct: |target - steady state| in % of the step.
         residual_oscillation_pct: peak-to-peak of y over the last 2 s, % of
             the step (a sustained oscillation shows here).
-        lag_rms_pct: with ``tau`` (s), the RMS difference from the first-order
-            lag y0 + step (1 - exp(-(t - t_step)/tau)) after the step, % of the step.
+        lag_rms_pct: with ``tau`` (s), the RMS difference from the point-mass
+            model's lag y0 + step r(t - t_step) after the step, % of the step:
+            r = 1 - exp(-t / tau), the first-order lag, or for ``tau`` a pair
+            (tau_phi, tau_phi_rate) the second-order bank response
+            (:func:`jaxflight.point_mass.step_response`).
     """
     t, y = np.asarray(t, float), np.asarray(y, float)
     after = t >= t_step - 1e-9
@@ -61,7 +64,9 @@ def step_metrics(t: np.ndarray, y: np.ndarray, t_step: float, target: float, *, 
         "residual_oscillation_pct": float(np.ptp(frac[tail])) * 100.0,
     }
     if tau is not None:
-        lag = 1.0 - np.exp(-(ta - t_step) / tau)
+        from jaxflight.point_mass import step_response
+
+        lag = step_response(ta - t_step, *tau) if isinstance(tau, tuple) else step_response(ta - t_step, tau)
         out["lag_rms_pct"] = float(np.sqrt(np.mean((fa - lag) ** 2))) * 100.0
     return out
 

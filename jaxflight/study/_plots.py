@@ -10,7 +10,7 @@ import numpy as np
 RB = dict(color="tab:blue", lw=1.6, label="rigid body (F-16, 6-DOF)")
 PM = dict(color="tab:orange", lw=1.4, ls="--", label="point-mass model")
 CMD = dict(color="0.35", lw=1.0, ls=":", label="command")
-LAG = dict(color="tab:green", lw=1.0, ls="-.", label="first-order lag (tau)")
+LAG = dict(color="tab:green", lw=1.0, ls="-.", label="point-mass lag (tau)")
 
 
 def _figure(nrows=1, ncols=1, size=(7.0, 4.2)):
@@ -54,7 +54,9 @@ _COUPLED = {"alpha": "V", "phi": "beta", "beta": "phi", "speed": "alpha", "thrus
 _FIG = {"alpha": 6, "phi": 7, "beta": 8, "speed": 9, "thrust": 10}
 
 
-def step(out: Path, name: str, r: dict, field: str, target: float, tau: float | None, t_step: float, title: str) -> list[str]:
+def step(out: Path, name: str, r: dict, field: str, target: float, tau, t_step: float, title: str) -> list[str]:
+    """The step figure; ``tau``: the point-mass lag's time constant (s), a pair (tau_phi, tau_phi_rate)
+    for a second-order bank response, or None (no lag drawn)."""
     plt, fig, (ax, ax2) = _figure(1, 2, (11.0, 4.0))
     label, conv = _STEP_UNITS[field]
     for model, style in (("rigid_body", RB), ("point_mass", PM)):
@@ -63,9 +65,13 @@ def step(out: Path, name: str, r: dict, field: str, target: float, tau: float | 
     t = r["rigid_body"].time
     ax.plot(t, conv(np.where(t >= t_step, target, np.nan)), **CMD)
     if tau is not None:
+        from jaxflight.point_mass import step_response
+
         y0 = getattr(r["rigid_body"].path, field)[np.argmax(t >= t_step)]
-        lag = y0 + (target - y0) * (1 - np.exp(-np.clip(t - t_step, 0, None) / tau))
-        ax.plot(t, conv(np.where(t >= t_step, lag, np.nan)), **{**LAG, "label": f"first-order lag, tau = {tau:g} s (from the rigid body's start)"})
+        pair = isinstance(tau, tuple)
+        lag = y0 + (target - y0) * step_response(np.clip(t - t_step, 0, None), *(tau if pair else (tau,)))
+        what = f"bank lag, tau {tau[0]:.3g} s, tau_phi_rate {tau[1]:.3g} s" if pair else f"first-order lag, tau {tau:.3g} s"
+        ax.plot(t, conv(np.where(t >= t_step, lag, np.nan)), **{**LAG, "label": f"point-mass {what}"})
     ax.set_xlabel("time t (s)")
     ax.set_ylabel(label)
     coupled = _COUPLED[name]

@@ -39,11 +39,16 @@ STEP_LIMITS = {"steady_state_error_pct": 1.0, "overshoot_pct": 10.0, "residual_o
 """What the rigid body's step responses must show (issue 4): steady-state
 error under 1 % of the step, overshoot under 10 %, no sustained oscillation
 (peak-to-peak over the last 2 s under 2 % of the step), and alpha, beta, phi
-within 10 % RMS of the point-mass model's first-order lags."""
+within 10 % RMS of the point-mass model's lags (first-order, or the
+second-order bank response where the params have one)."""
 
 
-def _tau(s: ex.Setup, name: str) -> float | None:
-    return float(getattr(s.pm_params, f"tau_{name}")) if name in ("alpha", "beta", "phi") else None
+def _tau(s: ex.Setup, name: str):
+    """The point-mass lag of a step (s): tau, or (tau_phi, tau_phi_rate) for a second-order bank response."""
+    if name not in ("alpha", "beta", "phi"):
+        return None
+    tau = float(getattr(s.pm_params, f"tau_{name}"))
+    return (tau, float(s.pm_params.tau_phi_rate)) if name == "phi" and s.pm_params.tau_phi_rate is not None else tau
 
 
 def _finite(x):
@@ -138,7 +143,7 @@ def write_report(path: Path, metrics: dict, figures: dict[str, list[str]], setti
     if metrics["steps"]:
         lines += ["## Step responses (Figs. 6-10)", "",
                   "Each model starts from its own trim; the step is at t = 1 s. Times in s, errors in % of the step.", "",
-                  "| step | model | rise 10-90 % | overshoot % | settling 2 % | steady-state error % | RMS vs first-order lag % | cross-coupling |",
+                  "| step | model | rise 10-90 % | overshoot % | settling 2 % | steady-state error % | RMS vs the point-mass lag % | cross-coupling |",
                   "|---|---|---|---|---|---|---|---|"]  # fmt: skip
         for name, entry in metrics["steps"].items():
             for model in ("rigid_body", "point_mass"):
@@ -166,13 +171,13 @@ def write_report(path: Path, metrics: dict, figures: dict[str, list[str]], setti
                       "each model climbs or sinks with its own lift at that alpha and sideslip, and small differences add up "
                       "over 65 s; maneuver 3 closes the altitude loop on both."]  # fmt: skip
             if "maneuver_1" in apart and settings.get("tables") == "calibrated":
-                lines[-1] += (" In the bank-angle turns of maneuver 1 the gap comes from the roll-ins and reversals: the "
-                              "rigid body's bank reaches its command sooner than the point-mass model's first-order lag, so it "
-                              "tilts its lift away from the vertical sooner (measured on 2026-12-16 with the shipped "
-                              "calibration: the flight-path angles part by 5-7 mrad in each of the three roll-ins, while the "
-                              "point-mass model's forces evaluated on the rigid body's own states give 0.2 mrad/s less climb). "
-                              "The pitch-rate lift cl_q corrects the lift in the turns, which no longer offsets this: fitted "
-                              "without cl_q, maneuver 1's altitudes parted by 16 m and maneuver 2's by 155 m.")  # fmt: skip
+                lines[-1] += (" In the bank-angle turns of maneuver 1 the gap came mostly from the roll-ins and reversals: the "
+                              "rigid body's bank loop starts each roll later and ends it sooner than a first-order lag "
+                              "(with the first-order bank lag of the paper's model the altitudes parted by 110 m; the "
+                              "shipped calibration's second-order bank response, tau_phi_rate, brings that to about 40 m, "
+                              "measured on 2026-12-16). What is left is the rigid body's alpha, which dips by about 0.26 "
+                              "deg in each roll-in while the point mass holds its command, together with the table's "
+                              "lift at those alphas; the two err in opposite directions (README, Autopilots).")  # fmt: skip
         if "maneuver_3" in metrics["maneuvers"]:
             lines += ["", f"The paper needs alpha = 1.15 deg to hold 3000 m in maneuver 3; here the rigid body settles at "
                       f"{_fmt(metrics['maneuvers']['maneuver_3']['mean_alpha_last_10s_deg']['rigid_body'])} deg and the "
@@ -203,7 +208,9 @@ def _tables_description(s: ex.Setup) -> str:
     tau = ", ".join(f"{float(getattr(s.pm_params, f'tau_{k}')):.3g}" for k in ("alpha", "beta", "phi"))
     if s.tables == "paper":
         return f"the paper's Table 1 converted to C_L, C_D, C_C, tau = {tau} s (uncalibrated)"
-    cl_q = "" if s.pm_params.cl_q is None else f" and the pitch-rate lift derivative cl_q = {float(s.pm_params.cl_q):.3g} (beyond the paper)"
+    cl_q = "" if s.pm_params.cl_q is None else f", the pitch-rate lift derivative cl_q = {float(s.pm_params.cl_q):.3g} (beyond the paper)"
+    if s.pm_params.tau_phi_rate is not None:
+        cl_q += f" and a second-order bank response, tau_phi_rate = {float(s.pm_params.tau_phi_rate):.3g} s (beyond the paper)"
     return (f"the shipped calibration at 3000 m, 200 m/s (a node of the schedule `jaxflight/data/point_mass_calibration.json`: "
             f"C_L, C_D, C_C, tau = {tau} s{cl_q} fitted by `jaxflight calibrate` to rigid-body rollouts of coordinated turns, alpha "
             "and sideslip steps and flat turns; maneuvers 1-3 were not used in the fit); `--tables paper` flies Table 1 as printed")  # fmt: skip
