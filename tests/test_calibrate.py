@@ -324,7 +324,8 @@ def test_shipped_schedule_covers_its_grid_and_states_its_provenance():
             np.testing.assert_array_equal(np.asarray(getattr(p, name).values), np.asarray(c[name]))
         assert [float(p.tau_alpha), float(p.tau_beta), float(p.tau_phi)] == [c["tau_s"][k] for k in ("alpha", "beta", "phi")]
         assert float(p.cl_q) == c["cl_q"]
-        assert all(0.05 < t < 2.0 for t in c["tau_s"].values()), (h, v, c["tau_s"])
+        assert float(p.tau_phi_rate) == c["tau_phi_rate_s"]  # the second-order bank response, at every node
+        assert all(0.05 < t < 2.0 for t in (*c["tau_s"].values(), c["tau_phi_rate_s"])), (h, v, c["tau_s"])
 
 
 def test_shipped_schedule_trims_where_the_rigid_body_does():
