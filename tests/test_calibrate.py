@@ -101,6 +101,8 @@ def test_fit_second_order_lag_recovers_the_time_constants_of_a_simulated_bank_st
         np.testing.assert_allclose(got, (tau, rate), rtol=0.01)
     with pytest.raises(ValueError, match="does not move"):
         _data.fit_second_order_lag(t, np.ones_like(t), 1.0)
+    with pytest.raises(ValueError, match="edge of the searched"):  # a jump, no lag at all
+        _data.fit_second_order_lag(t, np.where(t > 1.0 + 1e-9, 1.0, 0.0), 1.0)
 
 
 def test_fit_lag_recovers_a_first_order_time_constant():
@@ -174,6 +176,8 @@ def test_time_constants_stay_positive_and_options_are_checked():
         _fit.FitOptions(window=0.123).check()
     with pytest.raises(ValueError, match="save_every"):
         _fit.FitOptions(window=0.25, save_every=10).check()
+    with pytest.raises(ValueError, match="bank_response must be one of second, first"):
+        _fit.FitOptions(bank_response="third").check()
 
 
 # --------------------------------------------------------------------------- checkpoint and resume
@@ -419,6 +423,10 @@ def test_corrupt_or_foreign_calibration_files_are_refused(tmp_path):
     no_rate = json.loads(text)
     del no_rate["conditions"][0]["tau_phi_rate_s"]
     cases["no tau_phi_rate_s"] = (json.dumps(no_rate), r"lacks \['tau_phi_rate_s'\]")  # version 3 files must say
+    early = json.loads(text)
+    early["version"] = 2  # a version-2 file has no bank-rate lag; one that does was not written by jaxflight
+    early["sha256"] = _file._digest(early["conditions"])
+    cases["tau_phi_rate_s in version 2"] = (json.dumps(early), "not part of a version-2 file")
     for label, (content, message) in cases.items():
         f = tmp_path / f"{label}.json"
         f.write_text(content)

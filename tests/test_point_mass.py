@@ -450,6 +450,18 @@ def test_bank_rate_state_and_params_must_agree(params):
     for bad in (0.0, -0.1, float("nan")):
         with pytest.raises(ValueError, match="Params.tau_phi_rate must be a positive"):
             params.replace(tau_phi_rate=jnp.asarray(bad)).check()
+    # the closed loop refuses the same, before compiling anything
+    from jaxflight.autopilot import default_gains, fly_point_mass, schedule
+
+    with pytest.raises(ValueError, match="state.phi_rate is None"):
+        fly_point_mass(p, default_gains(), trim.state, schedule(1.0, alpha=0.02, speed=200.0))
+    # a lag too short for the step: RK4 would blow it up
+    with pytest.raises(ValueError, match="Params.tau_phi_rate = 0.002 s is too short for dt = 0.01 s"):
+        pm.simulate(params.replace(tau_phi_rate=jnp.asarray(0.002)), pm.trim(p, 200.0, 3000.0).state, trim.command, duration=1.0)
+    with pytest.raises(ValueError, match="Params.tau_alpha = 0.001 s is too short"):
+        pm.simulate(params.replace(tau_alpha=jnp.asarray(0.001)), trim.state, trim.command, duration=1.0)
+    with pytest.raises(ValueError, match="tau_rate must be positive"):
+        pm.step_response([1.0], 0.4, 0.0)
 
 
 def test_vmap_over_winds_commands_states_and_params(params):

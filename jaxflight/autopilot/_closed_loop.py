@@ -347,6 +347,7 @@ def fly_point_mass(
     dtype = jnp.result_type(initial.V)
     gains, schedule, wind, dt = _prepare(gains, schedule, wind, dt, dtype)
     _pm._check(params, initial, pm.Command(*(jnp.zeros((), dtype),) * 4))
+    _pm.check_lags_stable(params, dt)
     if autopilot is None:
         autopilot = zero_autopilot_state(dtype)
     return _run(params, gains, ClosedLoopState(initial, autopilot), schedule, wind, _offset(offset, dtype), model="point_mass", dt=dt,

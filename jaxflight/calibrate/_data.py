@@ -212,14 +212,20 @@ def fit_second_order_lag(t: np.ndarray, y: np.ndarray, t_step: float, span: floa
         i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
         return float(taus[i]), float(rates[j])
 
-    tau, rate = best(np.geomspace(0.05, 3.0, 240), np.geomspace(0.005, 1.5, 240))
+    taus, rates = np.geomspace(0.05, 3.0, 240), np.geomspace(0.005, 1.5, 240)
+    tau, rate = best(taus, rates)
+    if tau in (taus[0], taus[-1]) or rate in (rates[0], rates[-1]):
+        raise ValueError(f"fit_second_order_lag: the best fit lies on the edge of the searched time constants "
+                         f"(tau {tau:.3g} s in 0.05-3 s, tau_rate {rate:.3g} s in 0.005-1.5 s): the response is not a "
+                         "second-order step response")  # fmt: skip
     return best(np.geomspace(tau / 1.02, tau * 1.02, 41), np.geomspace(rate / 1.03, rate * 1.03, 41))
 
 
-def step_taus(data: TrainingData, bank_response: str = "first") -> dict[str, float]:
-    """tau_alpha, tau_beta, tau_phi (s) from the rigid body's first command steps in ``data``: each a
-    first-order lag (:func:`fit_lag`), or with ``bank_response="second"`` tau_phi and ``phi_rate``
-    (tau_phi_rate) of a second-order bank response (:func:`fit_second_order_lag`)."""
+def step_taus(data: TrainingData, bank_response: str = "second") -> dict[str, float]:
+    """tau_alpha, tau_beta, tau_phi (s) from the rigid body's first command steps in ``data``: first-order
+    lags (:func:`fit_lag`), and with ``bank_response="second"`` (the default, as
+    :class:`~jaxflight.calibrate.FitOptions`'s) tau_phi and ``phi_rate`` (tau_phi_rate, s) of a
+    second-order bank response (:func:`fit_second_order_lag`); ``"first"``: tau_phi of a first-order lag."""
     if bank_response not in BANK_RESPONSES:
         raise ValueError(f"bank_response must be one of {', '.join(BANK_RESPONSES)}, got {bank_response!r}")
     out = {}

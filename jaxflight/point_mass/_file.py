@@ -103,7 +103,10 @@ def check_conditions(conditions, where: str, version: int = VERSION) -> None:
                 raise ValueError(f"{label}: tau_s.{k} must be a positive number of seconds, got {t!r}")
         if not (np.isfinite(h) and np.isfinite(v) and v > 0):
             raise ValueError(f"{label}: altitude_m and airspeed_m_s must be finite (airspeed positive)")
-        for k, (_, what) in _OPTIONAL.items():
+        for k, (since, what) in _OPTIONAL.items():
+            if version < since and k in c:
+                raise ValueError(f"{label}: {k} is not part of a version-{version} file (from version {since}); "
+                                 "the file was edited or written by another program")  # fmt: skip
             x = c.get(k)
             bad = x is not None and (isinstance(x, bool) or not isinstance(x, (int, float)) or not np.isfinite(x))
             if bad or (k == "tau_phi_rate_s" and x is not None and not x > 0):
@@ -181,8 +184,9 @@ def load_params(path, altitude: float | None = None, airspeed: float | None = No
         dtype: floating dtype (default JAX's default float).
 
     Returns:
-        ``point_mass.Params``: the calibrated C_L, C_D, C_C tables, time constants and cl_q; mass,
-        wing area, g, engine and chord as :func:`jaxflight.point_mass.default_params`.
+        ``point_mass.Params``: the calibrated C_L, C_D, C_C tables, time constants, cl_q and
+        tau_phi_rate (each None where the file has none); mass, wing area, g, engine and chord as
+        :func:`jaxflight.point_mass.default_params`.
 
     Raises:
         ValueError: the file is missing, corrupt or foreign, or a schedule is asked for no condition.

@@ -313,6 +313,9 @@ def step_response(t, tau, tau_rate=None) -> np.ndarray:
     ``tau_rate`` (s) the second-order bank response (``Params.tau_phi_rate``): with s1, s2 the roots
     of tau tau_rate s^2 + tau s + 1, 1 + (s2 e^(s1 t) - s1 e^(s2 t)) / (s1 - s2) (the critically
     damped limit 1 - (1 - s t) e^(s t) where the roots meet)."""
+    for name, value in (("tau", tau), ("tau_rate", tau_rate)):
+        if value is not None and not np.all(np.isfinite(np.asarray(value, float)) & (np.asarray(value, float) > 0)):
+            raise ValueError(f"step_response: {name} must be positive, finite time constants (s), got {value!r}")
     if tau_rate is None:
         return 1.0 - np.exp(-np.asarray(t, float) / np.asarray(tau, float))
     t, tau, tau_rate = np.broadcast_arrays(np.asarray(t, float), np.asarray(tau, float), np.asarray(tau_rate, float))
@@ -323,6 +326,23 @@ def step_response(t, tau, tau_rate=None) -> np.ndarray:
     general = 1.0 + (s2 * np.exp(s1 * t) - s1 * np.exp(s2 * t)) / gap
     critical = 1.0 - (1.0 - s1 * t) * np.exp(s1 * t)
     return np.real(np.where(close, critical, general))
+
+
+RK4_REAL_LIMIT = 2.785
+"""|lambda dt| up to which RK4 damps a real decaying mode (the stability region's edge on the
+negative real axis): a lag of time constant tau needs dt <= RK4_REAL_LIMIT tau."""
+
+
+def check_lags_stable(params: Params, dt: float) -> None:
+    """``ValueError`` if a concrete time constant of the params is too short for RK4 at step ``dt``
+    (s): the lag's mode -1/tau would grow instead of decay (traced params are not checked)."""
+    for name in ("tau_alpha", "tau_beta", "tau_phi", "tau_phi_rate"):
+        value = concrete(getattr(params, name))
+        if value is not None and dt > RK4_REAL_LIMIT * float(value):
+            raise ValueError(
+                f"Params.{name} = {float(value):g} s is too short for dt = {dt:g} s: RK4 integrates a lag stably only "
+                f"for dt <= {RK4_REAL_LIMIT:g} tau; use dt <= {RK4_REAL_LIMIT * float(value):.4g} s or a longer {name}"
+            )
 
 
 def _bank_rates(params: Params, state: State, command: Command):

@@ -10,7 +10,7 @@ import jax.numpy as jnp
 from jaxflight import integrate
 from jaxflight._validate import schedule_inputs
 from jaxflight.flight_path import FlightPath, along_trajectory
-from jaxflight.point_mass._model import Command, Params, State, _check, _derivatives, envelope_status
+from jaxflight.point_mass._model import Command, Params, State, _check, _derivatives, check_lags_stable, envelope_status
 from jaxflight.wind import Wind, check_wind
 
 CommandSchedule = Command | Callable[[jnp.ndarray, State], Command]
@@ -60,6 +60,7 @@ def simulate(
     schedule, command_fn, n = schedule_inputs(
         commands, Command, "commands", initial, dtype, duration, n_steps, dt, lambda out: _check(params, initial, out)
     )
+    check_lags_stable(params, float(dt))
     return _rollout(params, initial, schedule, wind, command_fn, n, float(dt), save_every, checkpoint, check_envelope)
 
 

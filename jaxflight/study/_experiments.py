@@ -150,7 +150,7 @@ def stability_limit(s: "Setup") -> tuple[float, complex]:
     eigs = []
     for loop, x, params in (
         (cl._rigid_body_loop, s.rb_trim.state, f16.default_params()),
-        (cl._point_mass_loop, s.pm_trim.state, point_mass_params(s.tables)),
+        (cl._point_mass_loop, s.pm_trim.state, _float64(s.pm_params)),
     ):
         x = jax.tree.map(lambda a: jnp.asarray(a, jnp.float64), x)
         start = cl.ClosedLoopState(x, cl.zero_autopilot_state(jnp.float64))
@@ -216,8 +216,10 @@ def point_mass_params(tables: str, dtype=None) -> pm.Params:
 
 def same_program(params: pm.Params) -> pm.Params:
     """``params`` with ``cl_q`` 0 where it has none: the same flight (no pitch-rate lift, exactly),
-    and the same PyTree as a calibration's, so flights with Table 1 and with the calibration share
-    their compiled programs (one compilation of the maneuvers instead of two)."""
+    and the PyTree of a calibration with cl_q, so flights with Table 1 and with such a calibration
+    share their compiled programs. A calibration with a second-order bank response (the shipped
+    one) has a bank-rate state that Table 1's first-order lag cannot be given without changing its
+    flight, so those two compile separately."""
     return params if params.cl_q is not None else params.replace(cl_q=jnp.zeros((), jnp.result_type(params.mass)))
 
 
@@ -239,6 +241,11 @@ def setup(dt: float = 0.01, float32: bool = False, gains: Gains | None = None, t
 
 def _stack(items):
     return jax.tree.map(lambda *a: jnp.stack(a), *items)
+
+
+def _float64(tree):
+    """``tree`` with its floating-point arrays in float64 (trims and linearisations run in float64)."""
+    return jax.tree.map(lambda a: jnp.asarray(a, jnp.float64) if jnp.issubdtype(jnp.result_type(a), jnp.floating) else a, tree)
 
 
 def _numpy(tree):
@@ -364,7 +371,8 @@ def _maneuver_inputs(s: Setup, name: str):
         beta = beta_crab if name == "crab" else [(0.0, beta_crab), (APPROACH_START, 0.0)]
         ch = dict(alpha=0.0, beta=beta, speed=ground, altitude=ALTITUDE - descent, altitude_hold=1.0, heading_hold=1.0,
                   heading=0.0, track=0.0, track_steer=1.0)  # fmt: skip
-        pm_x = pm.trim(point_mass_params(s.tables), AIRSPEED, ALTITUDE, heading=heading, wind=Wind.constant(*wind)).state
+        # the setup's own params (calibrate.validate flies params of its own)
+        pm_x = pm.trim(_float64(s.pm_params), AIRSPEED, ALTITUDE, heading=heading, wind=Wind.constant(*wind)).state
         pm_x = jax.tree.map(lambda a: jnp.asarray(a, s.dtype), pm_x)
         rb_x = turned_into_wind(s.rb_trim.state, heading, wind)
         # the altitude loop's integrator starts at each model's trim alpha
