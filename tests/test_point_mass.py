@@ -431,9 +431,10 @@ def test_second_order_bank_response_solves_its_linear_ode(params):
     want = np.array([expm(a * t) @ x0 for t in np.asarray(traj.time)])
     np.testing.assert_allclose(traj.state.phi, target + want[:, 0], atol=1e-8)
     np.testing.assert_allclose(traj.state.phi_rate, want[:, 1], atol=1e-7)
-    # a small bank-rate lag: Eq. (35)'s lag, late by about tau_phi_rate
-    small = 0.002
-    fast = pm.simulate(params.replace(tau_phi_rate=jnp.asarray(small)), trim.state, cmd, duration=2.0, dt=0.0005, save_every=100)
+    # a small bank-rate lag (dt / 2.5, about the shortest RK4 integrates stably; the same compiled
+    # rollout): Eq. (35)'s lag, late by about tau_phi_rate
+    small = 0.004
+    fast = pm.simulate(p.replace(tau_phi_rate=jnp.asarray(small)), trim.state, cmd, duration=3.0, save_every=10)
     t = np.asarray(fast.time)
     lag = target + (float(trim.state.phi) - target) * np.exp(-t / tau)
     assert np.max(np.abs(np.asarray(fast.state.phi) - lag)) < 1.5 * small / tau * abs(target - float(trim.state.phi))
