@@ -88,16 +88,21 @@ def test_pitch_rate_lift_guess_is_the_rigid_body_lift_per_pitch_rate_at_moment_b
 
 
 def test_fit_second_order_lag_recovers_the_time_constants_of_a_simulated_bank_step():
-    """The point-mass model's own second-order bank step (flown by RK4, not the closed form the fit
-    uses), from a banked start, is fitted back to its tau_phi and tau_phi_rate."""
-    base = pm.default_params(jnp.float64)
-    for tau, rate in ((0.45, 0.12), (0.3, 0.3)):
-        p = base.replace(tau_phi=jnp.asarray(tau), tau_phi_rate=jnp.asarray(rate))
-        trim = pm.trim(p, V, H)
-        traj = pm.simulate(p, trim.state, trim.command.replace(phi=jnp.asarray(0.8)), duration=5.0, dt=0.01)
-        t = np.concatenate([[-1.0], np.asarray(traj.time)]) + 1.0  # at rest until the step at 1 s
-        y = np.concatenate([[float(trim.state.phi)], np.asarray(traj.state.phi)])
-        got = _data.fit_second_order_lag(t, y, 1.0)
+    """A bank step of phi' = r, r' = ((phi_c - phi) / tau - r) / tau_rate flown here by RK4 (not the
+    closed form the fit uses), from a banked start at rest, is fitted back to its tau and tau_rate."""
+    dt, t_step = 0.01, 1.0
+    t = np.arange(0.0, 6.0 + dt / 2, dt)
+    for tau, rate, start, command in ((0.45, 0.12, 0.02, 0.8), (0.3, 0.3, -0.1, 0.5)):
+        f = lambda x, c: np.array([x[1], ((c - x[0]) / tau - x[1]) / rate])  # noqa: E731, B023
+        x, y = np.array([start, 0.0]), []
+        for ti in t:
+            y.append(x[0])
+            c = command if ti >= t_step - 1e-9 else start
+            k1 = f(x, c)
+            k2 = f(x + dt / 2 * k1, c)
+            k3 = f(x + dt / 2 * k2, c)
+            x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + f(x + dt * k3, c))
+        got = _data.fit_second_order_lag(t, np.asarray(y), t_step)
         np.testing.assert_allclose(got, (tau, rate), rtol=0.01)
     with pytest.raises(ValueError, match="does not move"):
         _data.fit_second_order_lag(t, np.ones_like(t), 1.0)
