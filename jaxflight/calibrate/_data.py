@@ -47,6 +47,13 @@ BANK_RESPONSES = ("second", "first")
 first-order law's by ``Params.tau_phi_rate``; the default) or ``"first"`` (the paper's Eq. 35)."""
 
 
+def check_bank_response(value: str) -> str:
+    """``value`` if it is one of :data:`BANK_RESPONSES`, else ``ValueError``."""
+    if value not in BANK_RESPONSES:
+        raise ValueError(f"bank_response must be one of {', '.join(BANK_RESPONSES)}, got {value!r}")
+    return value
+
+
 @dataclasses.dataclass(frozen=True)
 class Member:
     """One training rollout: its name, kind and piecewise-constant commands.
@@ -175,21 +182,32 @@ def training_data(altitude: float, airspeed: float, *, gains: Gains | None = Non
     )  # fmt: skip
 
 
+def _after_step(t, y, t_step: float, span: float, who: str):
+    """(times since the step, change since the step) over ``span`` s after ``t_step`` (s);
+    ``ValueError`` naming ``who`` if the response does not move."""
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    inside = (t >= t_step - 1e-9) & (t <= t_step + span + 1e-9)
+    ti, dy = t[inside] - t_step, y[inside] - y[inside][0]
+    if np.max(np.abs(dy)) < 1e-9:
+        raise ValueError(f"{who}: the response does not move after the step")
+    return ti, dy
+
+
+def _step_fit_cost(basis: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """Per row of ``basis`` (unit step responses at the sample times), the squared residual of ``dy``
+    against that response times its linear least-squares amplitude."""
+    amplitude = basis @ dy / np.sum(basis**2, axis=1)
+    return np.sum((dy[None, :] - amplitude[:, None] * basis) ** 2, axis=1)
+
+
 def fit_lag(t: np.ndarray, y: np.ndarray, t_step: float, span: float = TAU_FIT_SPAN) -> float:
     """The time constant (s) of the first-order lag y0 + A (1 - exp(-(t - t_step)/tau)) that fits
     ``y`` best (least squares in tau and the amplitude A) over ``span`` s after the step at
     ``t_step`` (s), y0 the value at the step. tau is searched on a geometric grid from 0.02 to 5 s
     (0.3 % apart); for each, A is the linear least-squares amplitude."""
-    t, y = np.asarray(t, float), np.asarray(y, float)
-    inside = (t >= t_step - 1e-9) & (t <= t_step + span + 1e-9)
-    ti, dy = t[inside] - t_step, y[inside] - y[inside][0]
-    if np.max(np.abs(dy)) < 1e-9:
-        raise ValueError("fit_lag: the response does not move after the step")
+    ti, dy = _after_step(t, y, t_step, span, "fit_lag")
     taus = np.geomspace(0.02, 5.0, 2000)
-    basis = 1.0 - np.exp(-ti[None, :] / taus[:, None])
-    amplitude = basis @ dy / np.sum(basis**2, axis=1)
-    cost = np.sum((dy[None, :] - amplitude[:, None] * basis) ** 2, axis=1)
-    return float(taus[int(np.argmin(cost))])
+    return float(taus[int(np.argmin(_step_fit_cost(pm.step_response(ti[None, :], taus[:, None]), dy)))])
 
 
 def fit_second_order_lag(t: np.ndarray, y: np.ndarray, t_step: float, span: float = TAU_FIT_SPAN) -> tuple[float, float]:
@@ -197,18 +215,10 @@ def fit_second_order_lag(t: np.ndarray, y: np.ndarray, t_step: float, span: floa
     that fits ``y`` best (least squares in the time constants and the amplitude A) over ``span`` s
     after the step at ``t_step`` (s), y0 the value at the step: a geometric grid (tau 0.05-3 s,
     tau_rate 0.005-1.5 s, 1.7 % and 2.4 % apart), then one finer grid around its best point."""
-    t, y = np.asarray(t, float), np.asarray(y, float)
-    inside = (t >= t_step - 1e-9) & (t <= t_step + span + 1e-9)
-    ti, dy = t[inside] - t_step, y[inside] - y[inside][0]
-    if np.max(np.abs(dy)) < 1e-9:
-        raise ValueError("fit_second_order_lag: the response does not move after the step")
+    ti, dy = _after_step(t, y, t_step, span, "fit_second_order_lag")
 
     def best(taus, rates):
-        cost = np.empty((taus.size, rates.size))
-        for j, r in enumerate(rates):
-            basis = pm.step_response(ti[None, :], taus[:, None], r)
-            amplitude = basis @ dy / np.sum(basis**2, axis=1)
-            cost[:, j] = np.sum((dy[None, :] - amplitude[:, None] * basis) ** 2, axis=1)
+        cost = np.stack([_step_fit_cost(pm.step_response(ti[None, :], taus[:, None], r), dy) for r in rates], axis=1)
         i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
         return float(taus[i]), float(rates[j])
 
@@ -226,8 +236,7 @@ def step_taus(data: TrainingData, bank_response: str = "second") -> dict[str, fl
     lags (:func:`fit_lag`), and with ``bank_response="second"`` (the default, as
     :class:`~jaxflight.calibrate.FitOptions`'s) tau_phi and ``phi_rate`` (tau_phi_rate, s) of a
     second-order bank response (:func:`fit_second_order_lag`); ``"first"``: tau_phi of a first-order lag."""
-    if bank_response not in BANK_RESPONSES:
-        raise ValueError(f"bank_response must be one of {', '.join(BANK_RESPONSES)}, got {bank_response!r}")
+    check_bank_response(bank_response)
     out = {}
     for name, (member, field) in TAU_STEPS.items():
         if member not in data.names:

@@ -38,7 +38,7 @@ import optax
 
 from jaxflight import point_mass as pm
 from jaxflight._pytree import pytree_dataclass
-from jaxflight.calibrate._data import BANK_RESPONSES, DT, TrainingData
+from jaxflight.calibrate._data import DT, TrainingData, check_bank_response
 
 CHANNELS = ("V", "gamma", "psi", "x", "y", "h")
 SCALE_FLOORS = {"V": 0.05, "gamma": 2e-4, "psi": 2e-4, "x": 0.2, "y": 0.2, "h": 0.2}
@@ -90,8 +90,7 @@ class FitOptions:
         for name in ("smoothness", "ridge"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be non-negative, got {getattr(self, name)!r}")
-        if self.bank_response not in BANK_RESPONSES:
-            raise ValueError(f"bank_response must be one of {', '.join(BANK_RESPONSES)}, got {self.bank_response!r}")
+        check_bank_response(self.bank_response)
         return self
 
 

@@ -36,9 +36,10 @@ from jaxflight._atomic import write_text
 FORMAT = "jaxflight.point_mass.calibration"
 VERSION = 3
 READS_VERSIONS = (1, 2, 3)
-_OPTIONAL = {"cl_q": (2, "cl_q must be a finite number (lift per unit chord q / (2 V_a))"),
-             "tau_phi_rate_s": (3, "tau_phi_rate_s must be a positive number of seconds")}
-"""Optional numbers of a condition: the file version that has them (null: not in the model), and what they must be."""
+_OPTIONAL = {"cl_q": (2, False, "cl_q must be a finite number (lift per unit chord q / (2 V_a))"),
+             "tau_phi_rate_s": (3, True, "tau_phi_rate_s must be a positive number of seconds")}
+"""Optional numbers of a condition: the file version that has them (null: not in the model), whether
+they must be positive, and what they must be."""
 _FIELDS = ("altitude_m", "airspeed_m_s", "alpha_eff_rad", "beta_eff_rad", "cl", "cd", "cc", "tau_s", "provenance")
 
 
@@ -75,7 +76,7 @@ def check_conditions(conditions, where: str, version: int = VERSION) -> None:
     file of ``version``)."""
     if not isinstance(conditions, list) or not conditions:
         raise ValueError(f"{where}: 'conditions' must be a non-empty list of calibrated flight conditions")
-    fields = (*_FIELDS, *(k for k, (since, _) in _OPTIONAL.items() if version >= since))
+    fields = (*_FIELDS, *(k for k, (since, _, _) in _OPTIONAL.items() if version >= since))
     axes, given = None, {k: set() for k in _OPTIONAL}
     for i, c in enumerate(conditions):
         label = f"{where}: condition {i}"
@@ -103,13 +104,13 @@ def check_conditions(conditions, where: str, version: int = VERSION) -> None:
                 raise ValueError(f"{label}: tau_s.{k} must be a positive number of seconds, got {t!r}")
         if not (np.isfinite(h) and np.isfinite(v) and v > 0):
             raise ValueError(f"{label}: altitude_m and airspeed_m_s must be finite (airspeed positive)")
-        for k, (since, what) in _OPTIONAL.items():
+        for k, (since, positive, what) in _OPTIONAL.items():
             if version < since and k in c:
                 raise ValueError(f"{label}: {k} is not part of a version-{version} file (from version {since}); "
                                  "the file was edited or written by another program")  # fmt: skip
             x = c.get(k)
             bad = x is not None and (isinstance(x, bool) or not isinstance(x, (int, float)) or not np.isfinite(x))
-            if bad or (k == "tau_phi_rate_s" and x is not None and not x > 0):
+            if bad or (positive and x is not None and not x > 0):
                 raise ValueError(f"{label}: {what} or null, got {x!r}")
             given[k].add(x is not None)
             if len(given[k]) > 1:
