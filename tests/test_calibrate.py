@@ -173,6 +173,33 @@ def test_calibration_loss_gradient_matches_central_differences(tiny_data):
     assert _fit._loss_and_grad._cache_size() == compiled
 
 
+def test_windows_start_every_stride_and_hold_the_rigid_body_there():
+    """Windows of 2.5 s cut from two synthetic 10-s rollouts whose every channel is the time
+    itself plus the member's index: by default one starting every 2.5 s, with a stride of
+    1.25 s one every 1.25 s (overlapping), each starting from and compared with the rollout
+    at its own times."""
+    t = np.arange(0, 1001) * _data.DT
+    names = ("a", "b")
+    keys = ("V", "gamma", "psi", "x", "y", "h", "alpha", "beta", "phi", "power")
+    path = {k: np.stack([t + i for i in range(2)]) for k in keys}
+    commands = {k: np.stack([t + 10 * i for i in range(2)]) for k in ("alpha", "beta", "phi", "thrust")}
+    data = _data.TrainingData(altitude=H, airspeed=V, names=names, coordinated=np.array([True, False]), time=t,
+                              path=path, commands=commands, status=np.zeros(2, int))  # fmt: skip
+    for stride, starts in ((None, [0.0, 2.5, 5.0, 7.5]), (2.5, [0.0, 2.5, 5.0, 7.5]), (1.25, [0.0, 1.25, 2.5, 3.75, 5.0, 6.25, 7.5])):
+        w = _fit.windows(data, _fit.FitOptions(window=2.5, stride=stride, save_every=10, bank_response="first"))
+        want_start = np.concatenate([np.asarray(starts) + i for i in range(2)])
+        np.testing.assert_allclose(np.asarray(w.start.V), want_start, atol=1e-12)
+        np.testing.assert_allclose(np.asarray(w.start.power), want_start, atol=1e-12)
+        # compared every 0.1 s through the window's end; commands one per 0.01-s step
+        np.testing.assert_allclose(np.asarray(w.target["h"]), want_start[:, None] + np.arange(26) * 0.1, atol=1e-9)
+        want_cmd = np.concatenate([np.asarray(starts) + 10 * i for i in range(2)])
+        np.testing.assert_allclose(np.asarray(w.commands.thrust), want_cmd[:, None] + np.arange(250) * _data.DT, atol=1e-9)
+        assert list(w.coordinated) == [True] * len(starts) + [False] * len(starts)
+    for bad in (0.0, -1.0, 0.123, 5.0):
+        with pytest.raises(ValueError, match="stride must be a positive multiple of dt"):
+            _fit.FitOptions(window=2.5, stride=bad).check()
+
+
 def test_time_constants_stay_positive_and_options_are_checked():
     theta = {**_fit.initial_theta((7, 7)), "log_tau": jnp.asarray([-3.0, -5.0, -10.0])}
     p = _fit.apply(theta, pm.default_params(jnp.float64))
@@ -504,3 +531,15 @@ def test_cli_checks_every_conditions_checkpoint_before_flying_any(tmp_path, caps
     err = capsys.readouterr().err
     assert "grid.json.checkpoint-5000m-200mps.npz: unreadable calibration checkpoint" in err
     assert "training rollouts" not in err and not out.exists()
+
+
+def test_cli_refuses_a_bad_window_before_flying(tmp_path, capsys):
+    from jaxflight.cli import main
+
+    out = tmp_path / "cal.json"
+    assert main(["calibrate", "--window", "2.5", "--window-stride", "3", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "stride must be a positive multiple of dt" in err and "at most the window (2.5 s)" in err
+    assert main(["calibrate", "--window", "0.123", "--out", str(out), "--quiet"]) == 2
+    assert "window must be a positive multiple of dt" in capsys.readouterr().err
+    assert not out.exists() and not list(tmp_path.iterdir())

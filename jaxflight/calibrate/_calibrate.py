@@ -216,7 +216,8 @@ def calibrate_condition(
     rms1 = _fit.channel_rms(params, w, options.save_every)
     fit = lambda rms: float(np.mean([(rms[k] / float(scales[k])) ** 2 for k in _fit.CHANNELS]))  # noqa: E731
     provenance = {"members": list(data.names), "coordinated": [bool(c) for c in data.coordinated], "duration_s": duration,
-                  "dt_s": _data.DT, "window_s": options.window, "windows": int(w.coordinated.shape[0]),
+                  "dt_s": _data.DT, "window_s": options.window,
+                  "window_stride_s": options.window if options.stride is None else options.stride, "windows": int(w.coordinated.shape[0]),
                   "rigid_body_paths_sha256": digest}  # fmt: skip
     return Calibration(
         altitude=float(altitude), airspeed=float(airspeed), params=params, initial=initial,

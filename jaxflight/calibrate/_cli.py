@@ -46,6 +46,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--checkpoint", default=None, help="checkpoint file prefix (default <out>.checkpoint); reruns resume from it")
     p.add_argument("--checkpoint-every", type=_count, default=10, help="Adam steps between checkpoints (default 10)")
     p.add_argument("--duration", type=float, default=20.0, help="length of each training rollout, s (default 20)")
+    p.add_argument("--window", type=float, default=2.5, help="length of a shooting window, s (default 2.5)")
+    p.add_argument("--window-stride", type=float, default=None,
+                   help="time between the starts of consecutive windows, s (default: the window's length, no overlap)")
     p.add_argument("--bank-response", choices=("second", "first"), default="second",
                    help="point-mass bank response to fit: 'second' (the bank rate lags by a fitted tau_phi_rate; default) "
                         "or 'first' (the paper's first-order lag, Eq. 35)")  # fmt: skip
@@ -71,7 +74,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"jaxflight calibrate: the folder of {out} does not exist", file=sys.stderr)
         return 2
     report = Path(args.report) if args.report else out.with_name(out.stem + "-report")
-    options = _fit.FitOptions(iterations=tuple(args.iterations), bank_response=args.bank_response).check()
+    options = _fit.FitOptions(window=args.window, stride=args.window_stride, iterations=tuple(args.iterations),
+                              bank_response=args.bank_response).check()  # fmt: skip
     conditions, results = [], []
     say = (lambda m: None) if args.quiet else (lambda m: tqdm.write(f"jaxflight calibrate: {m}", file=sys.stderr))
     checkpoints = {(h, v): Path(f"{args.checkpoint or f'{out}.checkpoint'}-{h:g}m-{v:g}mps.npz") for h in args.altitude for v in args.airspeed}
@@ -169,7 +173,9 @@ def write_report(folder: Path, results: list, validation: dict | None, calibrati
     doc: dict = {"calibration_file": str(calibration_file), "conditions": []}
     for c in results:
         md += [f"## {c.altitude:g} m, {c.airspeed:g} m/s", "",
-               f"Trajectory-fit loss over {c.data['windows']} windows of {c.data['window_s']:g} s "
+               f"Trajectory-fit loss over {c.data['windows']} windows of {c.data['window_s']:g} s"
+               + (f", one starting every {c.data['window_stride_s']:g} s" if c.data.get("window_stride_s", c.data["window_s"]) != c.data["window_s"] else "")
+               + " "
                f"({len(c.data['members'])} rigid-body rollouts of {c.data['duration_s']:g} s): "
                f"{c.loss['initial']['fit']:.4f} (wind-tunnel guess) -> {c.loss['calibrated']['fit']:.4f}; "
                f"{len(c.history)} Adam steps, {c.seconds:.0f} s.", "",

@@ -58,6 +58,9 @@ class FitOptions:
 
     Attributes:
         window: length of a shooting window (s).
+        stride: time between the starts of consecutive windows (s); None (the default):
+            the window's length, consecutive windows that do not overlap. Shorter: overlapping
+            windows (each stretch of a rollout in window / stride of them).
         save_every: compare the models every this many RK4 steps.
         iterations: Adam steps per stage, (stage 1, stage 2).
         learning_rate: Adam step size (coefficient units per step).
@@ -69,6 +72,7 @@ class FitOptions:
     """
 
     window: float = 2.5
+    stride: float | None = None
     save_every: int = 10
     iterations: tuple[int, int] = (60, 140)
     learning_rate: float = 2e-3
@@ -82,6 +86,11 @@ class FitOptions:
             raise ValueError(f"window must be a positive multiple of dt = {DT} s, got {self.window!r}")
         if round(steps) % self.save_every:
             raise ValueError(f"save_every ({self.save_every}) must divide the window's {round(steps)} steps")
+        if self.stride is not None:
+            stride = self.stride / DT
+            if not (self.stride > 0 and abs(stride - round(stride)) < 1e-9 and self.stride <= self.window):
+                raise ValueError(f"stride must be a positive multiple of dt = {DT} s, at most the window ({self.window:g} s), "
+                                 f"or None (the window: windows that do not overlap), got {self.stride!r}")
         if any(int(n) < 0 for n in self.iterations) or len(self.iterations) != 2:
             raise ValueError(f"iterations must be two non-negative step counts (stage 1, stage 2), got {self.iterations!r}")
         for name in ("learning_rate",):
@@ -112,10 +121,12 @@ class Windows:
 
 
 def windows(data: TrainingData, options: FitOptions) -> Windows:
-    """Cut every training rollout into consecutive windows of ``options.window`` s."""
+    """Cut every training rollout into windows of ``options.window`` s, one starting every
+    ``options.stride`` s (default: the window's length), from the rollout's start."""
     n = round(options.window / DT)
+    stride = n if options.stride is None else round(options.stride / DT)
     total = data.time.shape[0] - 1
-    starts = np.arange(0, total - n + 1, n)
+    starts = np.arange(0, total - n + 1, stride)
     members = np.arange(len(data.names))
     mi, si = np.meshgrid(members, starts, indexing="ij")
     mi, si = mi.ravel(), si.ravel()
