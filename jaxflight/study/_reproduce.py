@@ -180,6 +180,11 @@ def write_report(path: Path, metrics: dict, figures: dict[str, list[str]], setti
                               "rate (2026-12-17) took the dip at the reversals from 0.83 to 0.54 deg and its sideslip "
                               "from 1.9 to 1.45 deg, and the gap, with the schedule refitted, to about 23 m. The rest "
                               "opens after the last reversal (README, Autopilots).")  # fmt: skip
+            if settings.get("tables") == "calibrated" and {"maneuver_1", "maneuver_2"} & set(apart):
+                lines[-1] += (" How far to read these figures: calibrations of this condition that differ only in "
+                              "their shooting windows put maneuver 1's largest vertical distance anywhere in 9-106 m "
+                              "and maneuver 2's in 8-33 m (2026-12-17; README, Calibration, and "
+                              "benchmarks/calibration_windows.py): the 20 m line is within that scatter.")  # fmt: skip
         if "maneuver_3" in metrics["maneuvers"]:
             lines += ["", f"The paper needs alpha = 1.15 deg to hold 3000 m in maneuver 3; here the rigid body settles at "
                       f"{_fmt(metrics['maneuvers']['maneuver_3']['mean_alpha_last_10s_deg']['rigid_body'])} deg and the "
