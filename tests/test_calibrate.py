@@ -168,9 +168,10 @@ def test_calibration_loss_gradient_matches_central_differences(tiny_data):
     assert abs(float(grad["log_tau_rate"])) > 1e-4  # nor the bank-rate lag
     # another budget and learning rate: the same loss, from the same compiled program
     compiled = _fit._loss_and_grad._cache_size()
-    other = _fit.FitOptions(**{**TINY, "iterations": (7, 9), "learning_rate": 0.01})
-    assert float(_fit.loss_and_grad(theta, base, w, weights, scales, other)[0]) == loss(theta)
-    assert _fit._loss_and_grad._cache_size() == compiled
+    # (and for a stride given as the window's length: the same windows)
+    for other in (_fit.FitOptions(**{**TINY, "iterations": (7, 9), "learning_rate": 0.01}), _fit.FitOptions(**TINY, stride=2.5)):
+        assert float(_fit.loss_and_grad(theta, base, w, weights, scales, other)[0]) == loss(theta)
+        assert _fit._loss_and_grad._cache_size() == compiled
 
 
 def test_windows_start_every_stride_and_hold_the_rigid_body_there():

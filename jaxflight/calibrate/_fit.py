@@ -250,9 +250,11 @@ def optimizer(options: FitOptions) -> optax.GradientTransformation:
 
 
 def _loss_options(options: FitOptions) -> FitOptions:
-    """``options`` with the fields the loss does not read (the step counts, the learning rate) at their
-    defaults: the compiled loss is the same for every budget."""
-    return dataclasses.replace(options, iterations=FitOptions.iterations, learning_rate=FitOptions.learning_rate)
+    """``options`` with the fields the loss does not read (the step counts, the learning rate, the
+    windows' stride, which only sets how many windows there are) at their defaults: the compiled
+    loss is the same for every budget."""
+    return dataclasses.replace(options, iterations=FitOptions.iterations, learning_rate=FitOptions.learning_rate,
+                               stride=FitOptions.stride)  # fmt: skip
 
 
 @functools.partial(jax.jit, static_argnames="options")
