@@ -196,9 +196,12 @@ def test_windows_start_every_stride_and_hold_the_rigid_body_there():
         want_cmd = np.concatenate([np.asarray(starts) + 10 * i for i in range(2)])
         np.testing.assert_allclose(np.asarray(w.commands.thrust), want_cmd[:, None] + np.arange(250) * _data.DT, atol=1e-9)
         assert list(w.coordinated) == [True] * len(starts) + [False] * len(starts)
-    for bad in (0.0, -1.0, 0.123, 5.0):
+    for bad in (0.0, -1.0, 0.123, 5.0, float("inf"), float("nan")):
         with pytest.raises(ValueError, match="stride must be a positive multiple of dt"):
             _fit.FitOptions(window=2.5, stride=bad).check()
+    for bad in (float("inf"), float("nan"), -2.5):
+        with pytest.raises(ValueError, match="window must be a positive multiple of dt"):
+            _fit.FitOptions(window=bad).check()
 
 
 def test_time_constants_stay_positive_and_options_are_checked():

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 
 import jax
 import jax.numpy as jnp
@@ -82,13 +83,13 @@ class FitOptions:
 
     def check(self) -> "FitOptions":
         steps = self.window / DT
-        if not (self.window > 0 and abs(steps - round(steps)) < 1e-9):
+        if not (math.isfinite(self.window) and self.window > 0 and abs(steps - round(steps)) < 1e-9):
             raise ValueError(f"window must be a positive multiple of dt = {DT} s, got {self.window!r}")
         if round(steps) % self.save_every:
             raise ValueError(f"save_every ({self.save_every}) must divide the window's {round(steps)} steps")
         if self.stride is not None:
             stride = self.stride / DT
-            if not (self.stride > 0 and abs(stride - round(stride)) < 1e-9 and self.stride <= self.window):
+            if not (math.isfinite(self.stride) and self.stride > 0 and abs(stride - round(stride)) < 1e-9 and self.stride <= self.window):
                 raise ValueError(f"stride must be a positive multiple of dt = {DT} s, at most the window ({self.window:g} s), "
                                  f"or None (the window: windows that do not overlap), got {self.stride!r}")
         if any(int(n) < 0 for n in self.iterations) or len(self.iterations) != 2:
