@@ -37,16 +37,10 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-import jax.numpy as jnp  # noqa: E402
 
-from jaxflight import f16  # noqa: E402
-from jaxflight import point_mass as pm  # noqa: E402
-from jaxflight.autopilot import default_gains, fly_point_mass, fly_rigid_body, rigid_body_autopilot_state, schedule, zero_autopilot_state  # noqa: E402
 from jaxflight.calibrate import FitOptions, calibrate_condition, training_data, validate  # noqa: E402
-from jaxflight.study import _experiments as ex  # noqa: E402
-from jaxflight.study._metrics import path_differences  # noqa: E402
 
-ALTITUDE, AIRSPEED, DT = 3000.0, 200.0, 0.01
+ALTITUDE, AIRSPEED = 3000.0, 200.0
 DEFAULT_SETTINGS = "2.5,2.5/1.25,4,5,5/2.5,5/1.25,10"
 _d = math.radians
 VALIDATION = {
@@ -55,33 +49,13 @@ VALIDATION = {
     "sideslip_3": dict(alpha=_d(1.5), phi=0.0, beta=[(0.0, 0.0), (5.0, _d(3)), (30.0, _d(-3)), (50.0, 0.0)]),
     "sideslip_7": dict(alpha=_d(1.0), phi=0.0, beta=[(0.0, 0.0), (10.0, _d(-7)), (40.0, 0.0)]),
 }
-"""Validation maneuvers (rad; 65 s at 200 m/s from level trim), like maneuvers 1 and 2 with other commands."""
+"""Validation maneuvers (schedule channels, rad and s; 65 s at 200 m/s from level trim, flown by
+``calibrate.validate`` as maneuvers 1 and 2 are), like maneuvers 1 and 2 with other commands."""
 
 
 def _distances(r: dict) -> dict:
     keys = ("max_horizontal_distance_m", "rms_horizontal_distance_m", "max_vertical_distance_m")
     return {k: round(float(r[k]), 2) for k in keys}
-
-
-def fly_validation(params: pm.Params) -> dict:
-    """The validation maneuvers flown by both models (float64), as the study flies maneuvers 1 and 2."""
-    params = ex.same_program(params)
-    rb_params, gains = f16.default_params(jnp.float64), default_gains().astype(jnp.float64)
-    rb_trim, pm_trim = f16.trim(rb_params, AIRSPEED, ALTITUDE), pm.trim(params, AIRSPEED, ALTITUDE)
-    scheds = [schedule(ex.MANEUVER_DURATION, DT, speed=AIRSPEED, **ch) for ch in VALIDATION.values()]
-    stacked = jax.tree.map(lambda *a: jnp.stack(a), *scheds)
-    n = stacked.alpha.shape[1]
-
-    @jax.jit
-    def both(sc):
-        p = fly_point_mass(params, gains, pm_trim.state, sc, autopilot=zero_autopilot_state(jnp.float64), dt=DT)
-        rb_sc = sc.replace(phi=p.commands.phi[:n])
-        r = fly_rigid_body(rb_params, gains, rb_trim.state, rb_sc, autopilot=rigid_body_autopilot_state(gains, rb_trim.controls), dt=DT)
-        return r.path, p.path
-
-    rb, pmp = jax.vmap(both)(stacked)
-    return {name: _distances(path_differences(rb.x[k], rb.y[k], rb.h[k], pmp.x[k], pmp.y[k], pmp.h[k]))
-            for k, name in enumerate(VALIDATION)}  # fmt: skip
 
 
 def _setting(text: str) -> tuple[float, float | None]:
@@ -115,7 +89,8 @@ def main() -> None:
             "tau_s": {k: round(float(getattr(cal.params, f"tau_{k}")), 4) for k in ("alpha", "beta", "phi", "phi_rate")},
             "cl_q": round(float(cal.params.cl_q), 3),
             "held_out": {k: _distances(v) for k, v in validate(cal.params).items()},
-            "validation": fly_validation(cal.params), **machine,
+            "validation": {k: _distances(v) for k, v in validate(cal.params, tuple(VALIDATION), commands=VALIDATION).items()},
+            **machine,
         }  # fmt: skip
         records.append(record)
         held = "  ".join(f"{k[-1]}: {v['max_horizontal_distance_m']:.1f}/{v['rms_horizontal_distance_m']:.1f}/{v['max_vertical_distance_m']:.1f}"

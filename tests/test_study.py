@@ -192,3 +192,24 @@ def test_an_interrupted_run_leaves_nothing_that_looks_finished(produced, monkeyp
     with pytest.raises(KeyboardInterrupt):
         study.reproduce(done, only=("engine",), progress=False)
     assert sorted(p.name for p in Path(done).iterdir()) == before
+
+
+def test_maneuvers_of_ones_own_start_and_fly_as_maneuver_1(histories):
+    """A maneuver given by its commands (calibrate.validate's ``commands``) gets maneuver 1's
+    start, autopilot states and calm air, and only the schedule it was given; an unknown name
+    without commands is refused."""
+    import jax
+
+    from jaxflight.study import _experiments as ex
+
+    s = histories["_setup"]
+    m1 = ex._maneuver_inputs(s, "maneuver_1")
+    channels = {k: v for k, v in m1[0].items() if k != "speed"}
+    mine = ex._maneuver_inputs(s, "mine", {"mine": channels})
+    assert mine[0] == m1[0] and mine[5:] == m1[5:]
+    for a, b in zip(mine[1:5], m1[1:5]):
+        assert jax.tree.all(jax.tree.map(lambda u, v: bool(np.all(np.asarray(u) == np.asarray(v))), a, b))
+    other = ex._maneuver_inputs(s, "maneuver_1", {"mine": {"alpha": 0.1}})  # a given maneuver changes no other
+    assert other[0] == m1[0]
+    with pytest.raises(KeyError, match=r"unknown maneuver\(s\) \['nope'\]"):
+        ex.run_maneuvers(s, ("maneuver_1", "nope"))

@@ -199,7 +199,8 @@ def _rigid_body_loop(params, gains: Gains, cl: ClosedLoopState, s: Schedule, win
     e_a, e_f, e_b = alpha_c - alpha, phi_c - phi, beta_c - beta
     # the yaw damper acts on the stability-axis yaw rate: a roll about the velocity (r = p tan alpha)
     # is not opposed, so a roll does not turn alpha into sideslip
-    r_s = x.r * jnp.cos(alpha) - x.p * jnp.sin(alpha)
+    ca = jnp.cos(alpha)
+    r_s = x.r * ca - x.p * jnp.sin(alpha)
     r_wo = r_s - ap.yaw_filter
     elevator = -(gains.k_alpha * e_a + gains.k_alpha_i * ap.alpha_int) + gains.k_q * x.q
     aileron = -(gains.k_phi * e_f + gains.k_phi_i * (ap.phi_int - BANK_REFERENCE_TAU * phi)) + gains.k_p * x.p
@@ -208,7 +209,7 @@ def _rigid_body_loop(params, gains: Gains, cl: ClosedLoopState, s: Schedule, win
         params, x, _f16.Controls(jnp.zeros_like(elevator), elevator, aileron, rudder), wind, t
     )
     drag = -(force[0] * x.u + force[1] * x.v + force[2] * x.w) / v
-    thrust_c = _speed_law(gains, s, v, gamma, drag, params.mass, params.g, jnp.cos(alpha) * jnp.cos(beta))
+    thrust_c = _speed_law(gains, s, v, gamma, drag, params.mass, params.g, ca * jnp.cos(beta))
     dx, throttle = _with_power_rate(params, dx, x, air.mach, thrust_c)
     dap = AutopilotState(
         alpha_int=e_a, phi_int=e_f, beta_int=e_b, yaw_filter=(r_s - ap.yaw_filter) / gains.washout, **outer_rates

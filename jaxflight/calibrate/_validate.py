@@ -23,9 +23,12 @@ PAPER_MAX_HORIZONTAL_M = {"maneuver_1": 100.0, "maneuver_2": 120.0, "maneuver_3"
 """The paper's maximum horizontal distances between its two models (Figs. 11, 17, 23)."""
 
 
-def validate(params: pm.Params, names: tuple[str, ...] = HELD_OUT, dt: float = 0.01) -> dict:
+def validate(params: pm.Params, names: tuple[str, ...] = HELD_OUT, dt: float = 0.01, commands: dict | None = None) -> dict:
     """Horizontal (and vertical) distances (m) between the models in each maneuver with the
-    point-mass ``params`` (float64), as :func:`jaxflight.study.path_differences` gives them."""
+    point-mass ``params`` (float64), as :func:`jaxflight.study.path_differences` gives them.
+    ``commands``: maneuvers of one's own by name (in ``names``), flown as maneuvers 1 and 2 are
+    (from level trim, no outer loops) with these schedule channels (rad, s; see
+    :func:`jaxflight.autopilot.schedule`)."""
     params = jax.tree.map(lambda a: jnp.asarray(a, jnp.float64) if hasattr(a, "dtype") else a, params)
     rb_params = f16.default_params(jnp.float64)
     rb_trim = f16.trim(rb_params, ex.AIRSPEED, ex.ALTITUDE)
@@ -35,7 +38,7 @@ def validate(params: pm.Params, names: tuple[str, ...] = HELD_OUT, dt: float = 0
         raise ValueError(f"the point-mass model with these params does not trim at 3000 m, 200 m/s: {describe(pm_trim.status)}")
     s = ex.Setup(rb_params=rb_params, pm_params=params, gains=default_gains().astype(jnp.float64), rb_trim=rb_trim,
                  pm_trim=pm_trim, dtype=jnp.float64, dt=ex.check_dt(dt))  # fmt: skip
-    runs = ex.run_maneuvers(s, tuple(names))
+    runs = ex.run_maneuvers(s, tuple(names), commands)
     out = {}
     for name in names:
         a, b = runs[name]["rigid_body"].path, runs[name]["point_mass"].path

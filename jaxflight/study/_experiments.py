@@ -335,8 +335,10 @@ def crab_sideslip(airspeed: float, crosswind_east: float) -> tuple[float, float,
     return -heading, heading, ground
 
 
-def _maneuver_inputs(s: Setup, name: str):
-    """(pm schedule channels, pm initial, pm autopilot, rb initial, rb autopilot, wind vector, rb track hold)."""
+def _maneuver_inputs(s: Setup, name: str, commands: dict | None = None):
+    """(pm schedule channels, pm initial, pm autopilot, rb initial, rb autopilot, wind vector, rb track hold);
+    a name in ``commands`` is flown as maneuvers 1 and 2 are (from level trim, calm, no outer loops)
+    with those schedule channels (rad, s)."""
     n = round(MANEUVER_DURATION / s.dt)
     t = np.arange(n) * s.dt
     gains = s.gains
@@ -345,7 +347,9 @@ def _maneuver_inputs(s: Setup, name: str):
     rb_ap = rigid_body_autopilot_state(gains, s.rb_trim.controls)
     wind = (0.0, 0.0, 0.0)
     track_hold = 0.0
-    if name == "maneuver_1":
+    if commands is not None and name in commands:
+        ch = dict(speed=AIRSPEED, **commands[name])
+    elif name == "maneuver_1":
         ch = dict(alpha=_deg(2.5), beta=0.0, speed=AIRSPEED,
                   phi=[(0.0, 0.0), (2.0, _deg(-45)), (22.0, _deg(45)), (42.0, _deg(-45))])  # fmt: skip
     elif name == "maneuver_2":
@@ -380,12 +384,17 @@ def _maneuver_inputs(s: Setup, name: str):
     return ch, pm_x, pm_ap, rb_x, rb_ap, wind, track_hold
 
 
-def run_maneuvers(s: Setup, names: tuple[str, ...]) -> dict:
+def run_maneuvers(s: Setup, names: tuple[str, ...], commands: dict | None = None) -> dict:
     """The maneuvers: the point-mass model first (one vmapped batch), then the
-    rigid body with the commands the point-mass run produced."""
+    rigid body with the commands the point-mass run produced. ``commands``: more
+    maneuvers by name, each flown as maneuvers 1 and 2 are, with these schedule
+    channels (e.g. ``{"bank_30": dict(alpha=0.035, phi=[(0.0, 0.0), (3.0, 0.52)])}``, rad, s)."""
     if not names:
         return {}
-    inputs = [_maneuver_inputs(s, n) for n in names]
+    unknown = [n for n in names if n not in MANEUVERS and n not in (commands or {})]
+    if unknown:
+        raise KeyError(f"unknown maneuver(s) {unknown}: choose from {list(MANEUVERS)} or give their commands")
+    inputs = [_maneuver_inputs(s, n, commands) for n in names]
     n_steps = round(MANEUVER_DURATION / s.dt)
     pm_scheds = _stack([schedule(MANEUVER_DURATION, s.dt, **i[0]) for i in inputs])
     winds = Wind.constant(*(jnp.asarray([i[5][k] for i in inputs], s.dtype) for k in range(3)))
