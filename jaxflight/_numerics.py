@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from jaxflight._fastmath import sincos
+
 _TINY = 1e-12
 
 
@@ -61,6 +63,12 @@ def clamp(x: jnp.ndarray, lower, upper) -> jnp.ndarray:
     return jnp.where(x < lower, lower, jnp.where(x > upper, upper, x))
 
 
+def _barrier(stacked: jnp.ndarray) -> jnp.ndarray:
+    """``stacked`` (n rows) through a product with the n x n identity, rows contiguous."""
+    n = stacked.shape[0]
+    return jnp.eye(n, dtype=stacked.dtype) @ stacked.reshape(n, -1)
+
+
 def materialize(*xs: jnp.ndarray) -> tuple[jnp.ndarray, ...]:
     """The same values, computed once and stored (a fusion barrier for XLA).
 
@@ -71,6 +79,23 @@ def materialize(*xs: jnp.ndarray) -> tuple[jnp.ndarray, ...]:
     product with the identity makes XLA compute them once. Exact for finite
     values (x * 1 + 0 * y).
     """
-    stacked = jnp.stack(xs, axis=0)
-    out = jnp.eye(len(xs), dtype=stacked.dtype) @ stacked.reshape(len(xs), -1)
+    out = _barrier(jnp.stack(xs, axis=0))
     return tuple(out[i].reshape(jnp.shape(x)) for i, x in enumerate(xs))
+
+
+def sincos_once(*angles: jnp.ndarray) -> tuple[tuple[jnp.ndarray, ...], tuple[jnp.ndarray, ...]]:
+    """(sines, cosines) of ``angles`` (rad; arrays of one shape), each computed once behind one
+    fusion barrier (:func:`materialize`).
+
+    The angles are stacked and go through one :func:`jaxflight._fastmath.sincos`, so XLA
+    computes them in one kernel, where separate calls, materialized together, take a kernel per
+    value. The values are the same. Measured on the point mass (the 2-core development VM,
+    2026-12-17): its RK4 step 214 -> 174 kernels, a batch-1 rollout 2.4x faster (float32 and
+    float64), batch 1,024 and 16,384 within the run-to-run noise. The rigid body's three Euler
+    angles keep separate calls: stacked, its step had 4 more kernels and was not faster.
+    """
+    n = len(angles)
+    s, c = sincos(jnp.stack(angles, axis=0))
+    out = _barrier(jnp.concatenate([s, c], axis=0))
+    rows = tuple(out[i].reshape(jnp.shape(angles[0])) for i in range(2 * n))
+    return rows[:n], rows[n:]

@@ -65,3 +65,29 @@ def test_clamp_is_clip_with_a_selecting_derivative():
     grad = jax.vmap(jax.grad(lambda v: clamp(v, lo, hi)))(jnp.asarray(x))
     np.testing.assert_array_equal(np.asarray(grad), [0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0])
     assert np.isnan(float(clamp(jnp.float64(np.nan), lo, hi)))
+
+
+def test_sincos_once_and_materialize_keep_the_values_and_gradients():
+    """``_numerics.sincos_once``: for each angle the sine and cosine against NumPy's (the
+    few-ulp bound of the test above), on a batch under ``vmap`` and ``jit``, with the analytic
+    gradients (cos, -sin, each angle's own only); ``materialize`` hands back its inputs."""
+    from jaxflight._numerics import materialize, sincos_once
+
+    rng = np.random.default_rng(7)
+    angles = rng.uniform(-4.0, 4.0, size=(5, 64))
+    sines, cosines = jax.jit(jax.vmap(lambda *a: sincos_once(*a)))(*(jnp.asarray(a) for a in angles))
+    for k in range(5):
+        assert _ulps(sines[k], np.sin(angles[k]), np.float64).max() <= 2.5
+        assert _ulps(cosines[k], np.cos(angles[k]), np.float64).max() <= 2.5
+
+    def weighted(a):  # sum_k w_k sin(a_k) + v_k cos(a_k)
+        s, c = sincos_once(*a)
+        return sum((k + 1.0) * s[k] - (k + 0.5) * c[k] for k in range(5))
+
+    point = jnp.asarray(angles[:, 3])
+    grad = jax.grad(weighted)(point)
+    k = np.arange(5)
+    np.testing.assert_allclose(grad, (k + 1.0) * np.cos(angles[:, 3]) + (k + 0.5) * np.sin(angles[:, 3]), rtol=1e-13)
+    x = [jnp.asarray(a) for a in angles[:3]]
+    for got, want in zip(materialize(*x), x):
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(want))

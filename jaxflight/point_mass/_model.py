@@ -55,9 +55,9 @@ import numpy as np
 
 from jaxflight import atmosphere as _atmosphere
 from jaxflight import engine as _engine
-from jaxflight._fastmath import atan2, sincos
+from jaxflight._fastmath import atan2
 from jaxflight.integrate import RK4_REAL_LIMIT
-from jaxflight._numerics import materialize, safe_divide, safe_norm
+from jaxflight._numerics import materialize, safe_divide, safe_norm, sincos_once
 from jaxflight._pytree import pytree_dataclass
 from jaxflight._validate import concrete
 from jaxflight.point_mass._params import Params
@@ -175,12 +175,9 @@ class _Trig:
     """Sines and cosines of the state's five angles, computed once."""
 
     def __init__(self, state: State):
-        # a fusion barrier: without it XLA recomputes each in every consumer
-        (self.sg, self.cg), (self.sp, self.cp), (self.sa, self.ca), (self.sb, self.cb), (self.sf, self.cf) = (
-            sincos(angle) for angle in (state.gamma, state.psi, state.alpha, state.beta, state.phi)
-        )
-        (self.sg, self.cg, self.sp, self.cp, self.sa, self.ca, self.sb, self.cb, self.sf, self.cf) = materialize(
-            self.sg, self.cg, self.sp, self.cp, self.sa, self.ca, self.sb, self.cb, self.sf, self.cf
+        # behind a fusion barrier: without it XLA recomputes each in every consumer
+        (self.sg, self.sp, self.sa, self.sb, self.sf), (self.cg, self.cp, self.ca, self.cb, self.cf) = sincos_once(
+            state.gamma, state.psi, state.alpha, state.beta, state.phi
         )
 
     def ned_to_body(self, n, e, d):
