@@ -68,12 +68,12 @@ def _trimmed(dtype, batch):
     return params, states.replace(h=states.h + offsets), trim.command
 
 
-def _compiled_rollout(model, dtype, batch, n_steps):
+def _compiled_rollout(model, dtype, batch, n_steps, check_envelope=True):
     if model == "point_mass":
         params, states, command = _trimmed(dtype, batch)
 
         def run(s):
-            return pm.simulate(params, s, command, n_steps=n_steps, save_every=n_steps).final.h
+            return pm.simulate(params, s, command, n_steps=n_steps, save_every=n_steps, check_envelope=check_envelope).final.h
     else:
         params, states, controls = _trimmed_f16(dtype, batch)
 

@@ -46,7 +46,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _devices import configure_host_devices, shard_batch  # noqa: E402
+from _devices import configure_host_devices  # noqa: E402
 
 HOST_DEVICES = configure_host_devices()
 
@@ -55,12 +55,10 @@ import jax.numpy as jnp  # noqa: E402
 
 from jaxflight import atmosphere as _atmosphere  # noqa: E402
 from jaxflight import engine as _engine  # noqa: E402
-from jaxflight import f16  # noqa: E402
 from jaxflight import point_mass as pm  # noqa: E402
 
-from point_mass import _trimmed, loop_kernels  # noqa: E402
+from point_mass import _compiled_rollout, loop_kernels  # noqa: E402
 from rollout import _best_time  # noqa: E402
-from rollout import _trimmed as _trimmed_f16  # noqa: E402
 
 PARTS = ("engine", "atmosphere", "tables", "envelope")
 """The parts replaced, cumulatively, in this order."""
@@ -88,32 +86,14 @@ def _replace(part: str) -> None:
     jax.clear_caches()  # the rollout is jitted inside: trace it again with the replacement
 
 
-def _compile(model: str, dtype, batch: int, n_steps: int, check_envelope: bool = True):
-    if model == "f16":
-        params, states, controls = _trimmed_f16(dtype, batch)
-
-        def run(s):
-            return f16.simulate(params, s, controls, n_steps=n_steps, save_every=n_steps).final.h
-    else:
-        params, states, command = _trimmed(dtype, batch)
-
-        def run(s):
-            return pm.simulate(params, s, command, n_steps=n_steps, save_every=n_steps, check_envelope=check_envelope).final.h
-
-    states = shard_batch(states, batch)
-    start = time.perf_counter()
-    compiled = jax.jit(jax.vmap(run)).lower(states).compile()
-    return compiled, states, time.perf_counter() - start
-
-
 def bench_batch(dtype, batch: int, n_steps: int, rounds: int) -> list[dict]:
     """The rigid body, the point mass, and the point mass with each part replaced (cumulatively)."""
     rb_steps = max(n_steps // 4, 20)
-    runs = {"f16": (_compile("f16", dtype, batch, rb_steps), rb_steps), "point_mass": (_compile("point_mass", dtype, batch, n_steps), n_steps)}
+    runs = {"f16": (_compiled_rollout("f16", dtype, batch, rb_steps), rb_steps), "point_mass": (_compiled_rollout("point_mass", dtype, batch, n_steps), n_steps)}
     for k, part in enumerate(PARTS):
         _replace(part)
         label = "point_mass without " + ", ".join(PARTS[: k + 1])
-        runs[label] = (_compile("point_mass", dtype, batch, n_steps, check_envelope="envelope" not in PARTS[: k + 1]), n_steps)
+        runs[label] = (_compiled_rollout("point_mass", dtype, batch, n_steps, check_envelope="envelope" not in PARTS[: k + 1]), n_steps)
     best = dict.fromkeys(runs, float("inf"))
     for _ in range(rounds):
         for name, ((compiled, states, _), _steps) in runs.items():
