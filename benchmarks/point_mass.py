@@ -108,9 +108,15 @@ def loop_kernels(compiled, n_steps: int) -> dict | None:
     return {"kernels_per_step": len(kernels), "fusions_per_step": kernels.count("fusion")}
 
 
+def rigid_body_steps(n_steps: int) -> int:
+    """The rigid body's rollout length when the point mass's is ``n_steps``: a quarter (it is
+    slower per step, so both calls take comparable time), at least 20 steps."""
+    return max(n_steps // 4, 20)
+
+
 def bench_pair(dtype, batch, n_steps, rounds):
     """Point-mass and rigid-body rollouts, timed alternately; best of ``rounds``."""
-    runs = {m: _compiled_rollout(m, dtype, batch, n_steps if m == "point_mass" else max(n_steps // 4, 20))
+    runs = {m: _compiled_rollout(m, dtype, batch, n_steps if m == "point_mass" else rigid_body_steps(n_steps))
             for m in ("point_mass", "f16")}  # fmt: skip
     best = dict.fromkeys(runs, float("inf"))
     for _ in range(rounds):
@@ -118,7 +124,7 @@ def bench_pair(dtype, batch, n_steps, rounds):
             best[model] = min(best[model], _best_time(compiled, (states,), 1))
     records = []
     for model, (_, _, compile_s) in runs.items():
-        steps = n_steps if model == "point_mass" else max(n_steps // 4, 20)
+        steps = n_steps if model == "point_mass" else rigid_body_steps(n_steps)
         records.append({
             "benchmark": "rollout", "model": model, "dtype": jnp.dtype(dtype).name, "batch": batch,
             "n_steps": steps, "aircraft_steps_per_s": batch * steps / best[model], "compile_s": compile_s,

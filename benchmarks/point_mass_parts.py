@@ -57,7 +57,7 @@ from jaxflight import atmosphere as _atmosphere  # noqa: E402
 from jaxflight import engine as _engine  # noqa: E402
 from jaxflight import point_mass as pm  # noqa: E402
 
-from point_mass import _compiled_rollout, loop_kernels  # noqa: E402
+from point_mass import _compiled_rollout, loop_kernels, rigid_body_steps  # noqa: E402
 from rollout import _best_time  # noqa: E402
 
 PARTS = ("engine", "atmosphere", "tables", "envelope")
@@ -88,7 +88,7 @@ def _replace(part: str) -> None:
 
 def bench_batch(dtype, batch: int, n_steps: int, rounds: int) -> list[dict]:
     """The rigid body, the point mass, and the point mass with each part replaced (cumulatively)."""
-    rb_steps = max(n_steps // 4, 20)
+    rb_steps = rigid_body_steps(n_steps)
     runs = {"f16": (_compiled_rollout("f16", dtype, batch, rb_steps), rb_steps), "point_mass": (_compiled_rollout("point_mass", dtype, batch, n_steps), n_steps)}
     for k, part in enumerate(PARTS):
         _replace(part)
