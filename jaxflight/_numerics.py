@@ -8,6 +8,7 @@ changes the result only inside a tiny neighbourhood of the singular point.
 from __future__ import annotations
 
 import jax.numpy as jnp
+from jax import lax
 
 from jaxflight._fastmath import sincos
 
@@ -64,9 +65,13 @@ def clamp(x: jnp.ndarray, lower, upper) -> jnp.ndarray:
 
 
 def _barrier(stacked: jnp.ndarray) -> jnp.ndarray:
-    """``stacked`` (n rows) through a product with the n x n identity, rows contiguous."""
+    """``stacked`` (n rows) through a product with the n x n identity, rows contiguous.
+
+    HIGHEST precision: at DEFAULT a GPU may run a float32 product in TF32,
+    rounding every value to about three digits.
+    """
     n = stacked.shape[0]
-    return jnp.eye(n, dtype=stacked.dtype) @ stacked.reshape(n, -1)
+    return jnp.matmul(jnp.eye(n, dtype=stacked.dtype), stacked.reshape(n, -1), precision=lax.Precision.HIGHEST)
 
 
 def materialize(*xs: jnp.ndarray) -> tuple[jnp.ndarray, ...]:
@@ -76,8 +81,15 @@ def materialize(*xs: jnp.ndarray) -> tuple[jnp.ndarray, ...]:
     consumes it. For a sine that feeds the table gathers and the equations of
     motion that means computing it dozens of times per derivative. A matrix
     product is never fused on the CPU, so passing the values through a
-    product with the identity makes XLA compute them once. Exact for finite
-    values (x * 1 + 0 * y).
+    product with the identity makes XLA compute them once.
+
+    Each output element is ``x_i * 1 + sum_j 0 * x_j`` over the same element
+    of the other inputs (its column). Finite values come back bit for bit,
+    except -0.0, which comes back +0.0 (as do subnormals on the CPU, where
+    XLA flushes them in all arithmetic). An inf or NaN input makes every
+    other value of its column NaN (``0 * inf``); an inf stays inf if it is its
+    column's only non-finite value. Columns are independent: under ``vmap``
+    one aircraft's inf leaves the others exact.
     """
     out = _barrier(jnp.stack(xs, axis=0))
     return tuple(out[i].reshape(jnp.shape(x)) for i, x in enumerate(xs))
@@ -85,14 +97,11 @@ def materialize(*xs: jnp.ndarray) -> tuple[jnp.ndarray, ...]:
 
 def sincos_once(*angles: jnp.ndarray) -> tuple[tuple[jnp.ndarray, ...], tuple[jnp.ndarray, ...]]:
     """(sines, cosines) of ``angles`` (rad; arrays of one shape), each computed once behind one
-    fusion barrier (:func:`materialize`).
+    fusion barrier (:func:`materialize`, whose special values apply).
 
     The angles are stacked and go through one :func:`jaxflight._fastmath.sincos`, so XLA
     computes them in one kernel, where separate calls, materialized together, take a kernel per
-    value. The values are the same. Measured on the point mass (the 2-core development VM,
-    2026-12-17): its RK4 step 214 -> 174 kernels, a batch-1 rollout 2.4x faster (float32 and
-    float64), batch 1,024 and 16,384 within the run-to-run noise. The rigid body's three Euler
-    angles keep separate calls: stacked, its step had 4 more kernels and was not faster.
+    value. The values are the same.
     """
     n = len(angles)
     s, c = sincos(jnp.stack(angles, axis=0))
