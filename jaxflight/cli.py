@@ -129,6 +129,9 @@ def _fly(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
+    import jax
+
+    jax.config.update("jax_enable_x64", True)  # the trims run in float64, also for --float32
     from jaxflight.study import reproduce
 
     only = tuple(name.strip() for item in (args.only or []) for name in item.split(",") if name.strip()) or None
@@ -146,6 +149,9 @@ def _reproduce(args: argparse.Namespace) -> int:
 def _tune_autopilot(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
     from jaxflight.autopilot._tune import tune_and_save
 
     out = Path(args.out)

@@ -130,12 +130,17 @@ def tune(
 
 def tune_and_save(path, iterations: int = 60, learning_rate: float = 0.05, dt: float = 0.01, progress=None) -> dict:
     """Tune from the shipped gains at the paper's condition (3000 m, 200 m/s)
-    and write the result with its provenance to ``path``; returns the record."""
+    and write the result with its provenance to ``path``; returns the record.
+
+    Runs in float64: ``ValueError`` when JAX is in 32-bit mode (call
+    ``jax.config.update("jax_enable_x64", True)`` first; the command line does).
+    """
+    if not jax.config.jax_enable_x64:
+        raise ValueError("tune_and_save tunes the shipped gains in float64: call jax.config.update('jax_enable_x64', True) first")
     from jaxflight import __version__, f16
     from jaxflight import point_mass as pm
     from jaxflight.autopilot._gains import default_gains, save_gains
 
-    jax.config.update("jax_enable_x64", True)
     params = f16.default_params()
     trim = f16.trim(params, 200.0, 3000.0)
     tau = {name: float(getattr(pm.default_params(), f"tau_{name}")) for name in ("alpha", "beta", "phi")}

@@ -264,13 +264,19 @@ def reproduce(out: str | os.PathLike = "jaxflight-results", only: tuple[str, ...
     Returns:
         The metrics (as written to ``metrics.json``).
 
-    Raises ``ValueError`` for an unknown experiment, a bad dt, or an output
-    folder that cannot be written or holds something else; nothing is left
-    half-written.
+    Raises ``ValueError`` when JAX is in 32-bit mode (both models are trimmed
+    in float64, also with ``float32=True``: call
+    ``jax.config.update("jax_enable_x64", True)`` first; the command line
+    does), for an unknown experiment, a bad dt, or an output folder that
+    cannot be written or holds something else; nothing is left half-written.
     """
     import datetime
 
     import jax
+
+    if not jax.config.jax_enable_x64:
+        raise ValueError("reproduce trims both models in float64, also with float32=True: "
+                         "call jax.config.update('jax_enable_x64', True) first")  # fmt: skip
 
     from jaxflight import __version__
     from jaxflight.autopilot import gains_metadata
@@ -292,7 +298,6 @@ def reproduce(out: str | os.PathLike = "jaxflight-results", only: tuple[str, ...
     except OSError as exc:
         raise ValueError(f"cannot write the output folder {out}: {exc.strerror or exc}") from exc
 
-    jax.config.update("jax_enable_x64", True)
     start = time.perf_counter()
     stages = ["trim", *(["engine"] if "engine" in names else []), *(["steps"] if set(names) & set(ex.STEPS) else []),
               *(["maneuvers"] if set(names) & set(ex.MANEUVERS) else []), "figures", "report"]  # fmt: skip
