@@ -74,7 +74,7 @@ def bench_sweep(path: Path, samples: int, chunk_size: int, out: Path) -> dict:
 
 def bench_sequential(n_steps: int, flights: int) -> dict:
     params = pm.default_params(jnp.float32)
-    trim = pm.trim(params, 90.0, 250.0, jnp.radians(-3.0))
+    trim = pm.trim(params, 90.0, 250.0, gamma=jnp.radians(-3.0))
     wind = Wind.constant(north=-3.0, east=8.0)
 
     @jax.jit

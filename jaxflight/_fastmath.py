@@ -1,11 +1,10 @@
 """Sine, cosine and arctangent from arithmetic only, so XLA vectorises them.
 
 Why: on the CPU, XLA lowers ``sin``, ``cos``, ``atan2`` and ``asin`` to
-scalar library calls. Measured on the 2-core development machine (batch
-16,384, float32): 4 ns per element for ``jnp.sin``, 25 ns for ``atan2`` and
-26 ns for ``arcsin``, against about 1 ns for a multiply; they were most of the
-cost of a point-mass derivative. Written as polynomials and divisions, the
-same functions vectorise (SIMD) with the rest of the step.
+scalar library calls, many times the cost of a multiply per element (figures in
+``benchmarks/README.md``). Written as polynomials and divisions, the same
+functions vectorise (SIMD) with the rest of the step. ``tests/test_interface.py``
+holds every model step to none of the library calls.
 
 Accuracy (checked in ``tests/test_fastmath.py`` against NumPy):
 

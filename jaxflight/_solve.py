@@ -1,4 +1,8 @@
-"""The damped Newton solver both models' trims use, differentiated implicitly.
+"""The trim machinery both models share: the checks of a flight condition, and the damped Newton
+solver, differentiated implicitly.
+
+``trim_condition(...)`` checks a trim's condition (envelope, shapes, the solver's settings) the
+same way for both models and casts it to the params' dtype.
 
 ``solve_trim(f, z0, tol, max_iter)`` finds z with f(z) = 0 from the guess
 ``z0`` by damped Newton iterations (a backtracking line search that halves
@@ -10,11 +14,23 @@ function theorem, dz = -J^-1 df, not from differentiating the iterations.
 
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 import jax
 import jax.numpy as jnp
 from jax import lax
+
+from jaxflight import atmosphere as _atmosphere
+from jaxflight import envelope as _envelope
+from jaxflight._validate import check_range, concrete
+
+MAX_TRIM_GAMMA = math.radians(60.0)
+"""|flight-path angle| (rad) up to which both trims accept a condition."""
+MAX_TRIM_TURN_RATE = 0.5
+"""|turn rate| (rad/s) up to which both trims accept a condition."""
+MAX_HEADING = 10.0
+"""|heading| (rad) up to which both trims accept a condition (a few turns either way)."""
 
 
 def default_tol(dtype) -> float:
@@ -73,3 +89,39 @@ def solve_trim(f: Callable[[jnp.ndarray], jnp.ndarray], z0: jnp.ndarray, tol: fl
     z, diagnostics = lax.custom_root(f, lax.stop_gradient(z0), solve, tangent_solve, has_aux=True)
     diagnostics = lax.stop_gradient(diagnostics)
     return z, diagnostics[0].astype(jnp.int32), diagnostics[1] > 0.5
+
+
+def trim_condition(params, max_mach: float, tol: float | None, max_iter: int, **condition) -> tuple[dict, float]:
+    """The trim condition checked and cast to the params' dtype, and the tolerance: ``(values, tol)``.
+
+    ``condition`` holds ``airspeed`` (m/s), ``altitude`` (m), ``gamma`` (rad), ``turn_rate``
+    (rad/s), ``heading`` (rad) and any more scalars of the model's (rad). Concrete values outside
+    the envelope raise ``ValueError`` naming the argument: airspeed below
+    :data:`~jaxflight.envelope.MIN_AIRSPEED` or above ``max_mach``, altitude outside 0 to the
+    :func:`~jaxflight.envelope.ceiling`, |gamma| above 60 deg, |turn rate| above 0.5 rad/s,
+    |heading| above 10 rad; traced ones are not checked (the trim's status reports a failure).
+    """
+    top = _envelope.ceiling(params.engine, params.atmosphere)
+    check_range("airspeed", condition["airspeed"], _envelope.MIN_AIRSPEED, 1e4, "m/s")
+    check_range("altitude", condition["altitude"], 0.0, top, "m", " (the thrust tables end at 15,240 m)")
+    check_range("gamma", condition["gamma"], -MAX_TRIM_GAMMA, MAX_TRIM_GAMMA, "rad")
+    check_range("turn_rate", condition["turn_rate"], -MAX_TRIM_TURN_RATE, MAX_TRIM_TURN_RATE, "rad/s")
+    check_range("heading", condition["heading"], -MAX_HEADING, MAX_HEADING, "rad")
+    dtype = jnp.result_type(params.mass)
+    values = {}
+    for name, value in condition.items():
+        if isinstance(value, jax.core.Tracer) and not jnp.issubdtype(jnp.result_type(value), jnp.floating):
+            raise TypeError(f"{name} must be a floating-point number, got dtype {jnp.result_type(value)}")
+        v = jnp.asarray(value, dtype)
+        if v.shape != ():
+            raise ValueError(f"{name} must be a scalar for one trim, got shape {v.shape}; batch trims with jax.vmap")
+        values[name] = v
+    mach = concrete(values["airspeed"] / _atmosphere.evaluate(params.atmosphere, values["altitude"]).speed_of_sound)
+    if mach is not None and mach > max_mach:
+        raise ValueError(
+            f"airspeed {float(values['airspeed']):g} m/s is Mach {float(mach):.3f} at {float(values['altitude']):g} m; "
+            f"the thrust tables end at Mach 1 and trim accepts up to Mach {max_mach:g}"
+        )
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
+        raise ValueError(f"max_iter must be a positive int, got {max_iter!r}")
+    return values, default_tol(dtype) if tol is None else float(tol)

@@ -20,15 +20,9 @@ Gradients:
     ``fix(1.1*sign(d))`` neighbour rule, whose index jumps there;
   * outside the grid: the slope of the end segment.
 
-Why a gather: ``benchmarks/lookup.py`` measures this kernel against weights
-built elementwise over all breakpoints (one-hot "hat" weights, no gather)
-contracted with the table by matrix products or elementwise, and against one
-``dynamic_slice`` of the corners. On the 2-core development CPU, under
-``vmap`` at batch 16,384 in float32, for the F-16's eight 2-D tables the
-gather kernel was 6-11 times faster forward than the matrix-product hat form
-(25-60 times the elementwise one), 5-7 times faster for the input gradient
-and 1.2-1.9 times for the table gradient. (An earlier throwaway prototype had
-suggested the opposite; on this machine and JAX 0.10 it does not hold.)
+Why a gather: it is the fastest of the lookup forms ``benchmarks/lookup.py``
+measures (hat weights by matrix products or elementwise, one ``dynamic_slice``),
+forward and for both gradients; the figures are in ``benchmarks/README.md``.
 """
 
 from __future__ import annotations
@@ -218,8 +212,7 @@ def stack(*tables: Table2D) -> Table2D:
     """One table holding several tables over the same axes (trailing axis).
 
     A lookup of the stacked table reads all of them with four gathers instead
-    of four per table (in the F-16 rollout about 5-10 % faster than separate
-    lookups); the stacking is done once per call, outside any ``vmap`` batch.
+    of four per table; the stacking is done once per call, outside any ``vmap`` batch.
     """
     first = tables[0]
     for t in tables[1:]:

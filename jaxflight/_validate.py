@@ -39,6 +39,11 @@ def steps_for(duration: float | None, n_steps: int | None, dt: float) -> int:
     """The number of fixed steps of ``dt`` (s) for a ``duration`` (s) or ``n_steps``."""
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+    if isinstance(duration, jax.core.Tracer) or isinstance(n_steps, jax.core.Tracer):
+        raise TypeError(
+            "duration and n_steps must be Python numbers, not traced values: they set the number of steps, which is "
+            "static; under jax.jit make them static arguments (static_argnames)"
+        )
     if n_steps is not None:
         if duration is not None:
             raise ValueError("give either duration (s) or n_steps, not both")

@@ -152,7 +152,7 @@ def _tune_autopilot(args: argparse.Namespace) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from jaxflight.autopilot._tune import tune_and_save
+    from jaxflight.autopilot import tune_and_save
 
     out = Path(args.out)
     if not out.parent.is_dir():
@@ -211,10 +211,10 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--quiet", action="store_true", help="no progress bar")
     tune.set_defaults(run=_tune_autopilot)
 
-    from jaxflight.sweep._cli import add_parser as add_sweep_parser  # the sweep command
+    from jaxflight.sweep.cli import add_parser as add_sweep_parser  # the sweep command
     add_sweep_parser(sub)
 
-    from jaxflight.calibrate._cli import add_parser as add_calibrate_parser
+    from jaxflight.calibrate.cli import add_parser as add_calibrate_parser
 
     add_calibrate_parser(sub)
     return parser

@@ -121,6 +121,15 @@ def throttle_at(levels: tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray], thrust_com
     return clamp(throttle_for_power(power_at(levels, thrust_command)), 0.0, 1.0)
 
 
+def power_rate_for_thrust(levels: tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray], power: jnp.ndarray,
+                          thrust_command: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """The thrust command's chain, (power rate %/s, throttle 0-1): the throttle whose steady thrust
+    at the levels of :func:`thrust_levels` is ``thrust_command`` (N), its commanded power and the
+    power lag from the power state ``power`` (%). Both models' thrust commands go through it."""
+    throttle = throttle_at(levels, thrust_command)
+    return power_rate(power, commanded_power(throttle)), throttle
+
+
 def thrust(engine: EngineParams, power: jnp.ndarray, altitude: jnp.ndarray, mach: jnp.ndarray) -> jnp.ndarray:
     """Engine thrust (N, along body x through the cg): book's THRUST.
 

@@ -96,6 +96,14 @@ def rk4_step(f: Callable[[jnp.ndarray, Any], Any], t: jnp.ndarray, y: Any, dt: f
     return jax.tree.map(lambda yi, a, b, c, d: yi + (dt / 6.0) * (a + 2.0 * b + 2.0 * c + d), y, k1, k2, k3, k4)
 
 
+def field_step(field: Callable[[Any, jnp.ndarray], tuple[Any, Any]], y: Any, dt, t=0.0) -> Any:
+    """One RK4 step of ``dy/dt = field(y, t)[0]`` (a model's vector field, which also returns its
+    aux) from ``y`` at time ``t`` (s) over ``dt`` (s; either may be traced), both cast to the
+    state's dtype."""
+    dtype = jnp.result_type(*jax.tree.leaves(y))
+    return rk4_step(lambda tt, yy: field(yy, tt)[0], jnp.asarray(t, dtype), y, jnp.asarray(dt, dtype))
+
+
 def finite_status(y: Any) -> jnp.ndarray:
     """``Status.NONFINITE`` if any leaf of ``y`` is NaN or infinite, else ``OK``."""
     leaves = jax.tree.leaves(y)
@@ -110,9 +118,7 @@ def _segment_length(n_blocks: int, save_every: int, checkpoint: int | str | None
     if checkpoint == "auto":
         if save_every == 1:
             # every state is an output anyway: segments would not bound memory
-            # (one state per step either way), only add a forward pass (F-16 65-s
-            # gradient at batch 1, alternately in one process: 6.0x -> 4.2x the
-            # forward in float32; README, "Performance")
+            # (one state per step either way), only add a forward pass
             return None
         # about sqrt(n) steps per segment; a divisor of n if one is near, so
         # that no separate tail segment has to be compiled
@@ -142,7 +148,7 @@ def rollout(
         initial: the initial state PyTree at t = 0.
         controls: a PyTree of arrays with leading axis ``n_steps`` (one
             control per step), or a pure function ``(t, y) -> u``.
-        dt: the step (s), a positive Python float.
+        dt: the step (s), a positive number (may be traced).
         n_steps: number of steps (static).
         check: optional ``(t, y) -> int32 status`` for model envelopes; a
             non-finite check is always made.
@@ -165,9 +171,10 @@ def rollout(
         raise ValueError(f"n_steps must be a positive int, got {n_steps!r}")
     if not isinstance(save_every, int) or save_every < 1 or n_steps % save_every:
         raise ValueError(f"save_every must be a positive int dividing n_steps={n_steps}, got {save_every!r}")
-    dt = float(dt)
-    if not (dt > 0.0 and math.isfinite(dt)):
-        raise ValueError(f"dt must be a positive, finite number of seconds, got {dt!r}")
+    if not isinstance(dt, jax.core.Tracer):  # a traced dt (one compiled program for every step size) is the caller's to check
+        dt = float(dt)
+        if not (dt > 0.0 and math.isfinite(dt)):
+            raise ValueError(f"dt must be a positive, finite number of seconds, got {dt!r}")
 
     dtype = jnp.result_type(*jax.tree.leaves(initial))
     feedback = callable(controls)
@@ -196,10 +203,8 @@ def rollout(
     n_blocks = n_steps // save_every
     if checkpoint is not None:
         # each step rematerialised too: a segment's backward pass recomputes one step at a
-        # time from its saved state instead of stacking every step's intermediates. Measured
-        # A/B, alternately in one process (point-mass 100-s gradient): the same time within
-        # the machine's noise, planned memory 379 -> 160 MB at float32 batch 1,024, and
-        # 17-28 % less compile time (30.6 -> 25.3 s; float64 batch 1: 29.5 -> 21.1 s)
+        # time from its saved state instead of stacking every step's intermediates (less
+        # memory and compile time, the same speed: benchmarks/README.md)
         step = jax.checkpoint(step, policy=jax.checkpoint_policies.nothing_saveable)
 
     def block(carry, xs_block):
@@ -247,11 +252,12 @@ def compiled_rollout(derivatives: Callable, envelope: Callable) -> Callable:
     Returns:
         ``run(params, initial, schedule, wind, input_fn, n_steps, dt,
         save_every, checkpoint, check_envelope)`` with either per-step
-        ``schedule`` arrays or a feedback ``input_fn`` (the other None); the
-        last six arguments are static (compiled once per setting).
+        ``schedule`` arrays or a feedback ``input_fn`` (the other None);
+        ``input_fn``, ``n_steps``, ``save_every``, ``checkpoint`` and ``check_envelope``
+        are static (compiled once per setting), ``dt`` is traced (one program for every step).
     """
 
-    @functools.partial(jax.jit, static_argnums=(4, 5, 6, 7, 8, 9))
+    @functools.partial(jax.jit, static_argnums=(4, 5, 7, 8, 9))
     def run(params, initial, schedule, wind, input_fn, n_steps, dt, save_every, checkpoint, check_envelope):
         def field(t, y, u):
             return derivatives(params, y, u, wind, t)[0]

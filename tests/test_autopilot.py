@@ -108,7 +108,7 @@ def test_yaw_damper_leaves_a_roll_about_the_velocity_alone(rb):
     damper does not resist the yaw rate such a roll needs; a yaw about the body's z axis alone is
     damped by k_r r cos(alpha). (With the body's r, maneuver 1's roll reversals slipped the rigid
     body by 1.9 deg.) The law evaluated once, outside any rollout."""
-    from jaxflight.autopilot._closed_loop import ClosedLoopState, _rigid_body_loop, rigid_body_autopilot_state
+    from jaxflight.autopilot import ClosedLoopState, rigid_body_autopilot_state, rigid_body_vector_field
 
     params, trim = rb
     gains = default_gains()
@@ -118,7 +118,7 @@ def test_yaw_damper_leaves_a_roll_about_the_velocity_alone(rb):
 
     def rudder_less_interconnect(p, r):  # rad: the sideslip and yaw-rate terms of the rudder law
         x = trim.state.replace(p=jnp.asarray(p), r=jnp.asarray(r))
-        c = _rigid_body_loop(params, gains, ClosedLoopState(x, ap), now, Wind.calm(), jnp.zeros(()))[1]
+        c = rigid_body_vector_field(params, gains, ClosedLoopState(x, ap), now, Wind.calm(), jnp.zeros(()))[1]
         return float(c.rudder) - float(gains.k_ari) * float(c.aileron)
 
     still = rudder_less_interconnect(0.0, 0.0)

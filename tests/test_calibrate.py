@@ -21,7 +21,7 @@ from jaxflight import Status, f16
 from jaxflight import point_mass as pm
 from jaxflight.calibrate import _data, _fit
 from jaxflight.calibrate._calibrate import calibrate_condition
-from jaxflight.flight_path import body_to_wind
+from jaxflight.frames import body_to_wind
 from jaxflight.point_mass import _file
 
 H, V = 3000.0, 200.0
@@ -325,7 +325,7 @@ def test_interrupted_calibration_resumes_to_the_same_result(tiny_data, tiny_cali
 
 @pytest.mark.slow
 def test_report_holds_the_figure_tables_and_json_of_the_run(tiny_calibration, tmp_path):
-    from jaxflight.calibrate._cli import write_report
+    from jaxflight.calibrate.cli import write_report
 
     c = tiny_calibration
     folder = tmp_path / "report"

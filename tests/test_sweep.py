@@ -411,7 +411,7 @@ def test_autopilot_task_flies_what_fly_point_mass_flies(tmp_path):
         speed = float(res["wind_speed"][k])  # from the east: blowing towards the west
         wind = Wind.constant(north=0.0, east=-speed, down=0.0)
         params = pm.default_params()
-        trim = pm.trim(params, 200.0, 3000.0, 0.0, heading=0.0, wind=wind)
+        trim = pm.trim(params, 200.0, 3000.0, gamma=0.0, heading=0.0, wind=wind)
         gains = autopilot.default_gains()
         s = autopilot.schedule(
             12.0, 0.01, alpha=float(trim.command.alpha), beta=float(trim.command.beta), speed=float(trim.state.V),

@@ -24,7 +24,7 @@ def params():
 @pytest.mark.parametrize("case", TRIMS, ids=[c["name"] for c in TRIMS])
 def test_matches_reference_trims(params, case):
     assert case["xcg"] == 0.35
-    result = f16.trim(params, case["airspeed_ft_s"] * units.FT, case["altitude_ft"] * units.FT, case["flight_path_angle_rad"])
+    result = f16.trim(params, case["airspeed_ft_s"] * units.FT, case["altitude_ft"] * units.FT, gamma=case["flight_path_angle_rad"])
     assert int(result.status) == Status.OK
     air = f16.air_data(params, result.state)
     checks = {

@@ -10,6 +10,10 @@ One :class:`Schedule` of commands drives either model:
     rb = autopilot.fly_rigid_body(f16_params, gains, f16_trim.state, s)
     pm = autopilot.fly_point_mass(pm_params, gains, pm_trim.state, s)
     rb.path.alpha, pm.path.alpha                                      # same fields, SI
+
+For your own loops: ``rigid_body_vector_field`` / ``point_mass_vector_field`` and their RK4 steps
+``rigid_body_step`` / ``point_mass_step`` (state: a :class:`ClosedLoopState`; inputs: the
+schedule's values at time t).
 """
 
 from jaxflight.autopilot._closed_loop import (
@@ -20,14 +24,21 @@ from jaxflight.autopilot._closed_loop import (
     Commands,
     fly_point_mass,
     fly_rigid_body,
+    point_mass_step,
+    point_mass_vector_field,
     rigid_body_autopilot_state,
+    rigid_body_step,
+    rigid_body_vector_field,
+    stability_limit,
     zero_autopilot_state,
 )
 from jaxflight.autopilot._gains import GAIN_NAMES, Gains, default_gains, gains_metadata, load_gains, save_gains
 from jaxflight.autopilot._schedule import SCHEDULE_FIELDS, Schedule, replace_channels, schedule
+from jaxflight.autopilot._tune import tune_and_save
 
 __all__ = [
     "AutopilotState", "BANK_REFERENCE_TAU", "ClosedLoopResult", "ClosedLoopState", "Commands", "GAIN_NAMES", "Gains", "SCHEDULE_FIELDS",
-    "Schedule", "default_gains", "fly_point_mass", "fly_rigid_body", "gains_metadata", "load_gains",
-    "replace_channels", "rigid_body_autopilot_state", "save_gains", "schedule", "zero_autopilot_state",
+    "Schedule", "default_gains", "fly_point_mass", "fly_rigid_body", "gains_metadata", "load_gains", "point_mass_step",
+    "point_mass_vector_field", "replace_channels", "rigid_body_autopilot_state", "rigid_body_step",
+    "rigid_body_vector_field", "save_gains", "schedule", "stability_limit", "tune_and_save", "zero_autopilot_state",
 ]  # fmt: skip

@@ -16,9 +16,15 @@ have the same speed law (Fig. 5) and the same outer loops:
 
 The measured alpha, beta and bank angle of the rigid body are the point-mass
 model's state angles: of the body against the *inertial* velocity, and the
-bank of the inertial wind axes (:func:`jaxflight.flight_path.path_angles`);
+bank of the inertial wind axes (:func:`jaxflight.frames.path_angles`);
 in calm air they are the aerodynamic angles and the usual bank angle. So
 both models are asked to hold the same quantities in a wind too.
+
+The closed loops are public, as the models are: :func:`rigid_body_vector_field` and
+:func:`point_mass_vector_field` (state = the aircraft's and the autopilot's, inputs = the
+:class:`Schedule` at time t) and their RK4 steps :func:`rigid_body_step`, :func:`point_mass_step`.
+Each stage evaluates the model's loads once, forms the thrust command from them and hands it (or
+its throttle) to the model as an input.
 """
 
 from __future__ import annotations
@@ -27,21 +33,20 @@ import functools
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxflight import engine as _engine
-from jaxflight import integrate
+from jaxflight import f16, integrate
+from jaxflight import point_mass as pm
 from jaxflight._pytree import pytree_dataclass
 from jaxflight.autopilot._gains import Gains
 from jaxflight.autopilot._schedule import Schedule
-from jaxflight.f16 import _model as _f16
-from jaxflight.flight_path import FlightPath, path_angles
-from jaxflight.point_mass import _model as _pm
-from jaxflight.point_mass._simulate import _flight_path_at as _pm_flight_path_at
-from jaxflight.f16._simulate import _flight_path_at as _f16_flight_path_at
+from jaxflight.flight_path import FlightPath
+from jaxflight.frames import Euler321, path_angles, wrap_angle
 from jaxflight.wind import Wind, check_wind
 
 
-BANK_REFERENCE_TAU = 0.45
+BANK_REFERENCE_TAU = pm.paper_time_constants()["phi"]
 """s: the bank response the rigid body's bank loop is tuned to follow (the paper's tau_phi). Its
 integral term acts on int (phi_c - phi) dt - BANK_REFERENCE_TAU phi: while the bank follows a
 command step as that first-order lag, the two parts cancel, so the slow integrator (k_phi_i) is
@@ -148,14 +153,10 @@ def rigid_body_autopilot_state(gains: Gains, controls, bank=0.0) -> AutopilotSta
     )
 
 
-def _wrap(angle):
-    return jnp.arctan2(jnp.sin(angle), jnp.cos(angle))
-
-
 def _outer(gains: Gains, s: Schedule, ap: AutopilotState, psi, h, y):
     """Outer loops: (alpha_c, beta_c, phi_c) and the derivatives of the outer loops' states."""
     steer = jnp.clip(gains.k_steer * (s.track - y), -gains.max_intercept, gains.max_intercept)
-    e_psi = _wrap(s.heading + s.track_steer * steer - psi)
+    e_psi = wrap_angle(s.heading + s.track_steer * steer - psi)
     unlimited = gains.k_psi * e_psi + gains.k_psi_i * ap.heading_int
     bank = jnp.clip(unlimited, -gains.max_bank, gains.max_bank)
     phi_c = s.phi + s.heading_hold * (bank - s.phi)
@@ -170,47 +171,57 @@ def _outer(gains: Gains, s: Schedule, ap: AutopilotState, psi, h, y):
     return (alpha_c, beta_c, phi_c), rates
 
 
-def _speed_law(gains: Gains, s: Schedule, v, gamma, drag, mass, g, along):
+def _speed_law(gains: Gains, s: Schedule, v, sin_gamma, drag, mass, g, along):
     """T_c (N): the speed law where ``speed_hold`` is set, else the thrust command."""
-    law = (drag + mass * g * jnp.sin(gamma)) / along + gains.k_speed * (s.speed - v)
+    law = (drag + mass * g * sin_gamma) / along + gains.k_speed * (s.speed - v)
     return s.thrust + s.speed_hold * (law - s.thrust)
 
 
-def _with_power_rate(params, dx, x, mach, thrust_c):
-    """``dx`` with the power rate for the throttle whose steady thrust is ``thrust_c``; that throttle."""
-    throttle = _engine.throttle_at(_engine.thrust_levels(params.engine, x.h, mach), thrust_c)
-    return dx.replace(power=_engine.power_rate(x.power, _engine.commanded_power(throttle))), throttle
+def _check_loop(gains, state, schedule, model_state, what: str) -> None:
+    if not isinstance(gains, Gains):
+        raise TypeError(f"gains must be jaxflight.autopilot.Gains (from autopilot.default_gains()), got {type(gains).__name__}")
+    if not isinstance(state, ClosedLoopState) or not isinstance(state.aircraft, model_state):
+        raise TypeError(f"state must be a jaxflight.autopilot.ClosedLoopState of a {what}.State and an AutopilotState, "
+                        f"got {type(state).__name__}")  # fmt: skip
+    if not isinstance(schedule, Schedule):
+        raise TypeError(f"schedule must be jaxflight.autopilot.Schedule (its values at one time), got {type(schedule).__name__}")
+    shapes = {jnp.shape(leaf) for leaf in jax.tree.leaves(schedule)}
+    if shapes != {()}:
+        raise ValueError(f"schedule fields must be scalars here (the commands at time t; index a per-step Schedule), got shapes {shapes}")
 
 
-def _rigid_body_angles(state):
-    rot = _f16._Rotation(state.phi, state.theta, state.psi)
-    ned_to_body = jnp.stack([jnp.stack(rot.to_body(*e)) for e in jnp.eye(3, dtype=state.u.dtype)], axis=1)
-    velocity = jnp.stack(rot.to_ned(state.u, state.v, state.w))
-    return path_angles(ned_to_body, velocity)
+def rigid_body_vector_field(params: f16.F16Params, gains: Gains, state: ClosedLoopState, schedule: Schedule,
+                            wind: Wind | None = None, t=0.0) -> tuple[ClosedLoopState, Commands]:  # fmt: skip
+    """The F-16 under its autopilots: ``(dstate, commands)``, the rates of the aircraft's and the
+    autopilot's states (SI per s) and the :class:`Commands` the autopilot gives at time ``t``
+    (s), for the commands ``schedule`` (a :class:`Schedule` of scalars, its values at ``t``).
 
-
-def _rigid_body_loop(params, gains: Gains, cl: ClosedLoopState, s: Schedule, wind: Wind, t):
-    x, ap = cl.aircraft, cl.autopilot
-    v, gamma, psi, alpha, beta, phi = _rigid_body_angles(x)
-    # the drag along the inertial velocity needs the aerodynamic force, which
-    # the derivative computes; the surfaces do not depend on it, so the thrust
-    # command is formed afterwards and only the power rate is replaced.
-    (alpha_c, beta_c, phi_c), outer_rates = _outer(gains, s, ap, psi, x.h, x.y)
-    e_a, e_f, e_b = alpha_c - alpha, phi_c - phi, beta_c - beta
+    The inner loops turn the alpha, beta and bank commands into surface commands; the loads are
+    evaluated once (:func:`jaxflight.f16.loads`), the speed law forms the thrust command from
+    their drag, and its throttle is the model's throttle input (:func:`jaxflight.f16.rates`).
+    Pure: ``jit``, ``vmap``, ``grad`` work.
+    """
+    wind = check_wind(wind)
+    _check_loop(gains, state, schedule, f16.State, "f16")
+    x, ap = state.aircraft, state.autopilot
+    rot = Euler321.of(x.phi, x.theta, x.psi)
+    path = path_angles((x.u, x.v, x.w), rot.to_ned)
+    (alpha_c, beta_c, phi_c), outer_rates = _outer(gains, schedule, ap, path.psi, x.h, x.y)
+    e_a, e_f, e_b = alpha_c - path.alpha, phi_c - path.phi, beta_c - path.beta
     # the yaw damper acts on the stability-axis yaw rate: a roll about the velocity (r = p tan alpha)
     # is not opposed, so a roll does not turn alpha into sideslip
-    ca = jnp.cos(alpha)
-    r_s = x.r * ca - x.p * jnp.sin(alpha)
+    ca, sa = path.body.cos_alpha, path.body.sin_alpha
+    r_s = x.r * ca - x.p * sa
     r_wo = r_s - ap.yaw_filter
     elevator = -(gains.k_alpha * e_a + gains.k_alpha_i * ap.alpha_int) + gains.k_q * x.q
-    aileron = -(gains.k_phi * e_f + gains.k_phi_i * (ap.phi_int - BANK_REFERENCE_TAU * phi)) + gains.k_p * x.p
+    aileron = -(gains.k_phi * e_f + gains.k_phi_i * (ap.phi_int - BANK_REFERENCE_TAU * path.phi)) + gains.k_p * x.p
     rudder = gains.k_beta * e_b + gains.k_beta_i * ap.beta_int + gains.k_r * r_wo + gains.k_ari * aileron
-    dx, (rot, air, _, force, _, _) = _f16._derivatives(
-        params, x, _f16.Controls(jnp.zeros_like(elevator), elevator, aileron, rudder), wind, t
-    )
-    drag = -(force[0] * x.u + force[1] * x.v + force[2] * x.w) / v
-    thrust_c = _speed_law(gains, s, v, gamma, drag, params.mass, params.g, ca * jnp.cos(beta))
-    dx, throttle = _with_power_rate(params, dx, x, air.mach, thrust_c)
+    aux = f16.loads(params, x, (elevator, aileron, rudder), wind, t, rotation=rot)
+    force = aux.force
+    drag = -(force[0] * x.u + force[1] * x.v + force[2] * x.w) / path.speed
+    thrust_c = _speed_law(gains, schedule, path.speed, path.wind_axes.sin_theta, drag, params.mass, params.g, ca * path.body.cos_beta)
+    throttle = _engine.throttle_at(aux.thrust_levels, thrust_c)
+    dx = f16.rates(params, x, f16.Controls(throttle, elevator, aileron, rudder), aux)
     dap = AutopilotState(
         alpha_int=e_a, phi_int=e_f, beta_int=e_b, yaw_filter=(r_s - ap.yaw_filter) / gains.washout, **outer_rates
     )
@@ -218,32 +229,91 @@ def _rigid_body_loop(params, gains: Gains, cl: ClosedLoopState, s: Schedule, win
     return ClosedLoopState(dx, dap), commands
 
 
-def _point_mass_loop(params, gains: Gains, cl: ClosedLoopState, s: Schedule, wind: Wind, t):
-    x, ap = cl.aircraft, cl.autopilot
+def point_mass_vector_field(params: pm.Params, gains: Gains, state: ClosedLoopState, schedule: Schedule,
+                            wind: Wind | None = None, t=0.0) -> tuple[ClosedLoopState, Commands]:  # fmt: skip
+    """The point-mass model under the speed law and outer loops: as :func:`rigid_body_vector_field`,
+    with the alpha, beta and bank commands (after the outer loops) and the speed law's thrust
+    command as the model's inputs (:func:`jaxflight.point_mass.loads`, then
+    :func:`jaxflight.point_mass.rates`). The surface commands are NaN."""
+    wind = check_wind(wind)
+    _check_loop(gains, state, schedule, pm.State, "point_mass")
+    x, ap = state.aircraft, state.autopilot
+    (alpha_c, beta_c, phi_c), outer_rates = _outer(gains, schedule, ap, x.psi, x.h, x.y)
+    aux = pm.loads(params, x, alpha_c, wind, t)
+    along = aux.body.cos_alpha * aux.body.cos_beta
+    thrust_c = _speed_law(gains, schedule, x.V, aux.wind_axes.sin_theta, aux.drag_prime, params.mass, params.g, along)
+    dx = pm.rates(params, x, pm.Command(alpha_c, beta_c, phi_c, thrust_c), aux)
     zero = jnp.zeros_like(x.V)
-    # the aerodynamic forces depend on the state only: one derivative call
-    # with a placeholder thrust, then the power rate for the real command
-    (alpha_c, beta_c, phi_c), outer_rates = _outer(gains, s, ap, x.psi, x.h, x.y)
-    dx, (_, air, _) = _pm._derivatives(params, x, _pm.Command(alpha_c, beta_c, phi_c, zero), wind, t)
-    along = jnp.cos(x.alpha) * jnp.cos(x.beta)
-    thrust_c = _speed_law(gains, s, x.V, x.gamma, air.drag_prime, params.mass, params.g, along)
-    dx, throttle = _with_power_rate(params, dx, x, air.mach, thrust_c)
     dap = AutopilotState(alpha_int=zero, phi_int=zero, beta_int=zero, yaw_filter=zero, **outer_rates)
     nan = jnp.full_like(zero, jnp.nan)
+    throttle = _engine.throttle_at(aux.thrust_levels, thrust_c)
     return ClosedLoopState(dx, dap), Commands(alpha_c, beta_c, phi_c, thrust_c, throttle, nan, nan, nan)
 
 
+def _stepper(field):
+    def step(params, gains: Gains, state: ClosedLoopState, schedule: Schedule, dt, wind: Wind | None = None, t=0.0) -> ClosedLoopState:
+        wind = check_wind(wind)
+        return integrate.field_step(lambda y, tt: field(params, gains, y, schedule, wind, tt), state, dt, t)
+
+    return step
+
+
+rigid_body_step = _stepper(rigid_body_vector_field)
+rigid_body_step.__name__ = rigid_body_step.__qualname__ = "rigid_body_step"
+rigid_body_step.__doc__ = """One RK4 step of ``dt`` (s; may be traced) of :func:`rigid_body_vector_field` from ``state`` at
+time ``t`` (s), the ``schedule``'s values (scalars) held over the step: ``-> ClosedLoopState``."""
+point_mass_step = _stepper(point_mass_vector_field)
+point_mass_step.__name__ = point_mass_step.__qualname__ = "point_mass_step"
+point_mass_step.__doc__ = """One RK4 step of ``dt`` (s; may be traced) of :func:`point_mass_vector_field` from ``state`` at
+time ``t`` (s), the ``schedule``'s values (scalars) held over the step: ``-> ClosedLoopState``."""
+
+
 _MODELS = {
-    "rigid_body": (_rigid_body_loop, _f16.envelope_status, _f16_flight_path_at),
-    "point_mass": (_point_mass_loop, _pm.envelope_status, _pm_flight_path_at),
+    "rigid_body": (rigid_body_vector_field, f16.envelope_status, f16.flight_path_at),
+    "point_mass": (point_mass_vector_field, pm.envelope_status, pm.flight_path_at),
 }
+
+
+def stability_limit(gains: Gains, rigid_body: tuple, point_mass: tuple) -> tuple[float, complex]:
+    """The largest RK4 step (s) stable for both closed loops linearised (``jax.jacfwd``, float64)
+    at the given states and the fastest eigenvalue (1/s).
+
+    Args:
+        gains: the autopilot gains.
+        rigid_body: ``(f16 params, f16 state)``, e.g. a level trim's.
+        point_mass: ``(point_mass params, point_mass state)``.
+
+    The commands are the rigid body's alpha and inertial speed held, zero autopilot errors.
+    """
+    from jax.flatten_util import ravel_pytree
+
+    from jaxflight.autopilot._schedule import schedule as make_schedule
+
+    f64 = lambda tree: jax.tree.map(lambda a: jnp.asarray(a, jnp.float64) if jnp.issubdtype(jnp.result_type(a), jnp.floating) else a, tree)  # noqa: E731
+    rb_params, rb_state = f64(rigid_body)
+    path = f16.flight_path_at(rb_params, rb_state)
+    sched = jax.tree.map(lambda a: jnp.asarray(a[0], jnp.float64), make_schedule(1.0, 0.01, alpha=float(path.alpha_eff), speed=float(path.V)))
+    gains = gains.astype(jnp.float64)
+    eigs = []
+    for field, (params, x) in ((rigid_body_vector_field, (rb_params, rb_state)), (point_mass_vector_field, f64(point_mass))):
+        start = ClosedLoopState(x, zero_autopilot_state(jnp.float64))
+        flat, unravel = ravel_pytree(start)
+        fn = lambda v: ravel_pytree(field(params, gains, unravel(v), sched)[0])[0]  # noqa: E731, B023
+        eigs.append(np.linalg.eigvals(np.asarray(jax.jit(jax.jacfwd(fn))(flat))))
+    eigs = np.concatenate(eigs)
+    fastest = complex(eigs[np.argmax(np.abs(eigs))])
+    lo, hi = 0.0, 1.0
+    for _ in range(40):  # bisection on the (connected, for these modes) stable interval
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if integrate.rk4_stable(eigs, mid) else (lo, mid)
+    return lo, fastest
 
 
 def _shifted(s: Schedule, offset: Schedule | None) -> Schedule:
     return s if offset is None else jax.tree.map(jnp.add, s, offset)
 
 
-@functools.partial(jax.jit, static_argnames=("model", "dt", "save_every", "checkpoint", "check_envelope"))
+@functools.partial(jax.jit, static_argnames=("model", "save_every", "checkpoint", "check_envelope"))
 def _run(params, gains, initial, sched, wind, offset=None, *, model, dt, save_every, checkpoint, check_envelope):
     """The closed-loop rollout. ``offset``: an optional Schedule of scalars added
     to every step's commands (a per-aircraft trim value under ``vmap`` while
@@ -264,7 +334,7 @@ def _run(params, gains, initial, sched, wind, offset=None, *, model, dt, save_ev
     index = jnp.minimum(jnp.arange(traj.time.shape[0]) * save_every, n - 1)
     s_saved = jax.tree.map(lambda a: a[index], sched)
     commands = jax.vmap(lambda y, s, t: loop(params, gains, y, _shifted(s, offset), wind, t)[1])(traj.state, s_saved, traj.time)
-    path = jax.vmap(lambda y, t: flight_path_at(params, y.aircraft, t, wind))(traj.state, traj.time)
+    path = jax.vmap(lambda y, t: flight_path_at(params, y.aircraft, wind, t))(traj.state, traj.time)
     return ClosedLoopResult(trajectory=traj, path=path, commands=commands)
 
 
@@ -321,16 +391,15 @@ def fly_rigid_body(
     Returns:
         :class:`ClosedLoopResult` (trajectory, FlightPath, commands at the saved times).
     """
-    from jaxflight import f16
-
     if not isinstance(initial, f16.State):
         raise TypeError(f"initial must be jaxflight.f16.State, got {type(initial).__name__}")
     dtype = jnp.result_type(initial.u)
     gains, schedule, wind, dt = _prepare(gains, schedule, wind, dt, dtype)
-    _f16._check(params, initial, f16.Controls(*(jnp.zeros((), dtype),) * 4))
+    f16.check_inputs(params, initial)
     if autopilot is None:
         controls = f16.Controls(initial.power * 0.0, initial.elevator, initial.aileron, initial.rudder)
-        autopilot = rigid_body_autopilot_state(gains, controls, _rigid_body_angles(initial)[5])
+        bank = path_angles((initial.u, initial.v, initial.w), Euler321.of(initial.phi, initial.theta, initial.psi).to_ned).phi
+        autopilot = rigid_body_autopilot_state(gains, controls, bank)
     return _run(params, gains, ClosedLoopState(initial, autopilot), schedule, wind, _offset(offset, dtype), model="rigid_body", dt=dt,
                 save_every=save_every, checkpoint=checkpoint, check_envelope=check_envelope)  # fmt: skip
 
@@ -345,14 +414,12 @@ def fly_point_mass(
     ``point_mass.Params`` and ``initial`` a ``point_mass.State``; the alpha,
     beta and bank commands (after the outer loops) are the model's inputs.
     """
-    from jaxflight import point_mass as pm
-
     if not isinstance(initial, pm.State):
         raise TypeError(f"initial must be jaxflight.point_mass.State, got {type(initial).__name__}")
     dtype = jnp.result_type(initial.V)
     gains, schedule, wind, dt = _prepare(gains, schedule, wind, dt, dtype)
-    _pm._check(params, initial, pm.Command(*(jnp.zeros((), dtype),) * 4))
-    _pm.check_lags_stable(params, dt)
+    pm.check_inputs(params, initial)
+    pm.check_lags_stable(params, dt)
     if autopilot is None:
         autopilot = zero_autopilot_state(dtype)
     return _run(params, gains, ClosedLoopState(initial, autopilot), schedule, wind, _offset(offset, dtype), model="point_mass", dt=dt,

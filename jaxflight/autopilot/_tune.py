@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
+from jaxflight import point_mass as pm
 from jaxflight.autopilot._closed_loop import ClosedLoopState, _run, rigid_body_autopilot_state
 from jaxflight.autopilot._gains import Gains
 from jaxflight.autopilot._schedule import schedule
@@ -28,7 +29,7 @@ from jaxflight.wind import Wind
 
 INNER_GAINS = ("k_alpha", "k_alpha_i", "k_q", "k_phi", "k_phi_i", "k_p", "k_beta", "k_beta_i", "k_r", "washout", "k_ari")
 SIGNED = ("k_ari",)
-STEPS = {"alpha": 0.0873, "phi": 1.0472, "beta": 0.1309}
+STEPS = {name: value for name, value in pm.paper_step_commands().items() if name in ("alpha", "phi", "beta")}
 """The paper's step commands (rad): Figs. 6-8."""
 STEP_TIME = 1.0
 DURATION = 8.0
@@ -138,21 +139,21 @@ def tune_and_save(path, iterations: int = 60, learning_rate: float = 0.05, dt: f
     if not jax.config.jax_enable_x64:
         raise ValueError("tune_and_save tunes the shipped gains in float64: call jax.config.update('jax_enable_x64', True) first")
     from jaxflight import __version__, f16
-    from jaxflight import point_mass as pm
     from jaxflight.autopilot._gains import default_gains, save_gains
 
     params = f16.default_params()
     trim = f16.trim(params, 200.0, 3000.0)
-    tau = {name: float(getattr(pm.default_params(), f"tau_{name}")) for name in ("alpha", "beta", "phi")}
+    tau = pm.paper_time_constants()
     cost = tuning_problem(params, trim, tau, dt)
     start = time.perf_counter()
     gains0 = default_gains()
     initial_cost = float(cost(gains0))
     gains, history = tune(cost, gains0, iterations=iterations, learning_rate=learning_rate, callback=progress)
     final_cost = float(cost(gains))
-    from jaxflight.study._experiments import setup, stability_limit
+    from jaxflight.autopilot._closed_loop import stability_limit
 
-    limit, fastest = stability_limit(setup(dt, gains=gains))
+    pm_params = pm.calibrated_params(3000.0, 200.0)
+    limit, fastest = stability_limit(gains, (params, trim.state), (pm_params, pm.trim(pm_params, 200.0, 3000.0).state))
     record = dict(
         note="inner loops tuned by jaxflight tune-autopilot (Adam on log-gains through the closed loop)",
         condition={"altitude_m": 3000.0, "airspeed_m_s": 200.0}, tau_s=tau, dt_s=dt, iterations=len(history),

@@ -33,7 +33,7 @@ from jaxflight.calibrate._data import (
     training_data,
     wind_tunnel_params,
 )
-from jaxflight.point_mass._file import FORMAT, VERSION, condition_record, load_params, read_calibration, save_calibration
+from jaxflight.point_mass import FORMAT, VERSION, condition_record, load_params, read_calibration, save_calibration
 from jaxflight.calibrate._fit import CHANNELS, FitOptions, Windows, apply, calibration_loss, initial_theta, loss_terms, windows
 from jaxflight.calibrate._validate import HELD_OUT, PAPER_MAX_HORIZONTAL_M, validate
 

@@ -252,19 +252,13 @@ def step_taus(data: TrainingData, bank_response: str = "second") -> dict[str, fl
 def _coefficients(rb_params, alpha, beta, elevator, q, altitude: float, airspeed: float):
     """The rigid body's body-axis (C_X, C_Y, C_Z) and C_m at (alpha, beta) (rad), the elevator (rad)
     and the pitch rate ``q`` (rad/s), no other rates, aileron and rudder neutral, from its own
-    coefficient build-up (``f16._model._loads``) at the condition (m, m/s; Mach does not enter the
-    F-16's tables)."""
-    from jaxflight.f16 import _model
-
+    coefficient build-up (:func:`jaxflight.f16.coefficients`; the condition, m and m/s, sets the
+    airspeed of the damping terms; Mach does not enter the F-16's tables)."""
+    del altitude
     dtype = jnp.result_type(rb_params.mass)
     z = jnp.zeros((), dtype)
-    state = f16.State(u=z + airspeed, v=z, w=z, p=z, q=z + q, r=z, phi=z, theta=z, psi=z, x=z, y=z, h=z + altitude,
-                      power=z, elevator=z + elevator, aileron=z, rudder=z)  # fmt: skip
-    air = _model.AirData(airspeed=z + airspeed, alpha=alpha, beta=beta, mach=z + 0.5, dynamic_pressure=z + 1.0,
-                         density=z + 1.0, wind_body=jnp.zeros(3, dtype))  # fmt: skip
-    force, moment, _ = _model._loads(rb_params, state, (z + elevator, z, z), air)
-    # q = 1 Pa: force / S and moment / (S chord) are the coefficients
-    return jnp.stack(force) / rb_params.wing_area, moment[1] / (rb_params.wing_area * rb_params.chord)
+    c = f16.coefficients(rb_params, alpha, beta, z + airspeed, (z, z + q, z), (z + elevator, z, z))
+    return jnp.stack([c.cx, c.cy, c.cz]), c.cm
 
 
 def static_coefficients(rb_params, elevator: float, altitude: float, airspeed: float, alpha: np.ndarray,

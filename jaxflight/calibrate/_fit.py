@@ -154,10 +154,8 @@ def _residuals(params: pm.Params, w: Windows, save_every: int):
     """(windows, samples) residual pm - rb per channel, the course wrapped to (-pi, pi]."""
 
     def one(start, commands):
-        # "auto": segments of saved states recomputed in the backward pass, each step rematerialised.
-        # Against checkpoint=None (every step's intermediates stored), measured on the notebook's
-        # 24 windows of 2.5 s, float64: compile 36 -> 17 s, a gradient call 0.27 -> 0.14 s; at the
-        # default 96 windows a whole calibration takes the same time (127 s against 126 s)
+        # "auto": segments of saved states recomputed in the backward pass, each step rematerialised
+        # (half the compile time of storing every step's intermediates: benchmarks/README.md)
         traj = pm.simulate(params, start, commands, dt=DT, save_every=save_every, checkpoint="auto", check_envelope=False)
         return {k: getattr(traj.state, k) for k in CHANNELS}
 

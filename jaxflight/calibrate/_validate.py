@@ -13,10 +13,10 @@ import jax.numpy as jnp
 
 from jaxflight import f16
 from jaxflight import point_mass as pm
+from jaxflight import study as ex
 from jaxflight.autopilot import default_gains
 from jaxflight.status import Status, describe
-from jaxflight.study import _experiments as ex
-from jaxflight.study._metrics import path_differences
+from jaxflight.study import path_differences
 
 HELD_OUT = ("maneuver_1", "maneuver_2", "maneuver_3")
 PAPER_MAX_HORIZONTAL_M = {"maneuver_1": 100.0, "maneuver_2": 120.0, "maneuver_3": 30.0}

@@ -1,19 +1,38 @@
-"""The Stevens & Lewis rigid-body F-16 (6-DOF), in SI."""
+"""The Stevens & Lewis rigid-body F-16 (6-DOF), in SI.
 
+The model interface (the same names, argument order and return types as
+:mod:`jaxflight.point_mass`):
+
+    dstate, aux = f16.vector_field(params, state, controls, wind, t)   # rates and what they came from
+    state = f16.step(params, state, controls, dt, wind, t)             # one RK4 step
+    f16.envelope_status(params, state, wind, t)                        # Status code
+    f16.flight_path_at(params, state, wind, t)                         # FlightPath
+    f16.trim(params, airspeed, altitude, gamma=..., turn_rate=..., heading=..., wind=...)
+"""
+
+from jaxflight.air import AirData
 from jaxflight.f16._compat import CONTROL_NAMES, STATE_NAMES, stevens_lewis_xdot
 from jaxflight.f16._model import (
     MIN_AIRSPEED,
-    AirData,
+    Aux,
+    Coefficients,
     Controls,
     Outputs,
     State,
     air_data,
+    check_inputs,
+    coefficients,
     derivatives,
     envelope_status,
+    flight_path_at,
+    loads,
     outputs,
+    rates,
+    step,
+    vector_field,
 )
-from jaxflight.f16._simulate import flight_path, simulate
-from jaxflight.f16._trim import TrimResult, trim
+from jaxflight.f16._simulate import flight_path, fly, simulate
+from jaxflight.f16._trim import RESIDUALS, TrimResult, trim
 from jaxflight.f16._params import (
     DAMPING_NAMES,
     Actuators,
@@ -25,8 +44,9 @@ from jaxflight.f16._params import (
 )
 
 __all__ = [
-    "AeroTables", "Actuators", "AirData", "CONTROL_NAMES", "Controls", "DAMPING_NAMES", "F16Params",
-    "InertiaTerms", "MIN_AIRSPEED", "Outputs", "STATE_NAMES", "State", "air_data", "book_inertia_terms",
-    "TrimResult", "default_params", "derivatives", "envelope_status", "flight_path", "outputs", "simulate",
-    "stevens_lewis_xdot", "trim",
+    "AeroTables", "Actuators", "AirData", "Aux", "CONTROL_NAMES", "Coefficients", "Controls", "DAMPING_NAMES",
+    "F16Params", "InertiaTerms", "MIN_AIRSPEED", "Outputs", "RESIDUALS", "STATE_NAMES", "State", "TrimResult", "air_data",
+    "book_inertia_terms", "check_inputs", "coefficients", "default_params", "derivatives", "envelope_status",
+    "flight_path", "flight_path_at", "fly", "loads", "outputs", "rates", "simulate", "step", "stevens_lewis_xdot", "trim",
+    "vector_field",
 ]  # fmt: skip

@@ -1,4 +1,4 @@
-"""The rigid-body F-16: state, controls, derivatives and outputs, in SI.
+"""The rigid-body F-16: state, controls, vector field, step and outputs, in SI.
 
 Equations of motion (the paper's Eqs. 1-12; Stevens & Lewis, *Aircraft
 Control and Simulation*, Sec. 2.5 and Appendix A) for the body-axis
@@ -8,21 +8,27 @@ relative to the air, (u, v, w) minus the wind rotated into body axes, for
 alpha, beta, airspeed and dynamic pressure; the equations of motion the
 inertial velocity. The moment equations carry the engine's angular momentum
 h_x along body x (book's F-16 model), solved for p_dot and r_dot together.
+
+The public interface is the same as :mod:`jaxflight.point_mass`'s: :func:`vector_field` (the
+rates and an :class:`Aux` of what they were computed from), :func:`step` (one RK4 step),
+:func:`envelope_status`, :func:`flight_path_at`; for closed loops the vector field comes in its two
+halves, :func:`loads` (everything the throttle does not change) and :func:`rates`.
 """
 
 from __future__ import annotations
 
-from typing import Any
-
 import jax.numpy as jnp
 
-from jaxflight import atmosphere as _atmosphere
 from jaxflight import _tables
 from jaxflight import engine as _engine
-from jaxflight._tables import Table1D
-from jaxflight._fastmath import atan2, sincos
-from jaxflight._numerics import clamp, materialize, safe_arcsin, safe_arctan2, safe_divide, safe_norm
+from jaxflight import envelope as _envelope
+from jaxflight._numerics import clamp, materialize, safe_divide
 from jaxflight._pytree import pytree_dataclass
+from jaxflight._tables import Table1D
+from jaxflight.air import AirData, air_data as _air_data, wind_at
+from jaxflight.flight_path import FlightPath
+from jaxflight.frames import Euler321, path_angles
+from jaxflight.integrate import field_step
 from jaxflight.f16._params import (
     AILERON_FULL,
     CZ_BETA_SCALE,
@@ -33,9 +39,8 @@ from jaxflight.f16._params import (
 from jaxflight.status import Status
 from jaxflight.wind import Wind, check_wind
 
-MIN_AIRSPEED = 30.0
-"""Airspeed (m/s) below which a rollout reports leaving the envelope; the
-damping terms divide by airspeed, guarded far below this."""
+MIN_AIRSPEED = _envelope.MIN_AIRSPEED
+"""Airspeed (m/s) below which a rollout reports leaving the envelope (:mod:`jaxflight.envelope`)."""
 
 
 @pytree_dataclass
@@ -88,29 +93,6 @@ class Controls:
 
 
 @pytree_dataclass
-class AirData:
-    """Air-relative flight condition.
-
-    Attributes:
-        airspeed: true airspeed (m/s), |velocity relative to the air|.
-        alpha: angle of attack (rad) of the air-relative velocity.
-        beta: sideslip angle (rad) of the air-relative velocity.
-        mach: Mach number.
-        dynamic_pressure: 0.5 rho airspeed^2 (Pa).
-        density: air density (kg/m^3).
-        wind_body: (3,) wind in body axes (m/s).
-    """
-
-    airspeed: jnp.ndarray
-    alpha: jnp.ndarray
-    beta: jnp.ndarray
-    mach: jnp.ndarray
-    dynamic_pressure: jnp.ndarray
-    density: jnp.ndarray
-    wind_body: jnp.ndarray
-
-
-@pytree_dataclass
 class Outputs:
     """What a user plots or constrains, for one state and control.
 
@@ -124,7 +106,10 @@ class Outputs:
         thrust: engine thrust (N).
         force_body: (3,) aerodynamic force in body axes (N), thrust excluded.
         moment_body: (3,) aerodynamic moment about the cg, body axes (N m).
-        load_factor: -Z / (m g), the body-z load factor (1 in level flight).
+        load_factor: the aerodynamic and thrust force along -z of the wind axes Phi_w of the
+            inertial velocity, in g (1 in level flight; the point-mass model's
+            ``Outputs.load_factor``, the same quantity).
+        body_load_factor: -Z / (m g), the aerodynamic force along body -z, in g.
         nz_sensor, ny_sensor: the book's accelerometer outputs (in g) at
             ``sensor_offset`` ahead of the cg: nz = 0 in level flight,
             positive pulling up.
@@ -144,84 +129,67 @@ class Outputs:
     force_body: jnp.ndarray
     moment_body: jnp.ndarray
     load_factor: jnp.ndarray
+    body_load_factor: jnp.ndarray
     nz_sensor: jnp.ndarray
     ny_sensor: jnp.ndarray
     surfaces: jnp.ndarray
 
 
-class _Rotation:
-    """The 3-2-1 Euler rotation NED -> body, from sines and cosines once."""
+@pytree_dataclass
+class Coefficients:
+    """The book's nondimensional force and moment coefficients, body axes.
 
-    def __init__(self, phi, theta, psi):
-        # The barrier makes XLA compute each sine and cosine once: without it,
-        # its fusion pass copies them into every consumer (about 150
-        # transcendentals per derivative instead of 6).
-        (sphi, cphi), (sth, cth), (spsi, cpsi) = sincos(phi), sincos(theta), sincos(psi)
-        self.sphi, self.cphi, self.sth, self.cth, self.spsi, self.cpsi = materialize(sphi, cphi, sth, cth, spsi, cpsi)
+    Attributes:
+        cx, cy, cz: force along body x, y, z.
+        cl, cm, cn: rolling, pitching and yawing moment about the cg (per span, chord, span).
+    """
 
-    def to_body(self, n, e, d):
-        sphi, cphi, sth, cth, spsi, cpsi = self.sphi, self.cphi, self.sth, self.cth, self.spsi, self.cpsi
-        bx = cth * cpsi * n + cth * spsi * e - sth * d
-        by = (sphi * sth * cpsi - cphi * spsi) * n + (sphi * sth * spsi + cphi * cpsi) * e + sphi * cth * d
-        bz = (cphi * sth * cpsi + sphi * spsi) * n + (cphi * sth * spsi - sphi * cpsi) * e + cphi * cth * d
-        return bx, by, bz
-
-    def to_ned(self, bx, by, bz):
-        """Transpose of :meth:`to_body` (Eqs. 4-6)."""
-        sphi, cphi, sth, cth, spsi, cpsi = self.sphi, self.cphi, self.sth, self.cth, self.spsi, self.cpsi
-        n = cth * cpsi * bx + (sphi * sth * cpsi - cphi * spsi) * by + (cphi * sth * cpsi + sphi * spsi) * bz
-        e = cth * spsi * bx + (sphi * sth * spsi + cphi * cpsi) * by + (cphi * sth * spsi - sphi * cpsi) * bz
-        d = -sth * bx + sphi * cth * by + cphi * cth * bz
-        return n, e, d
+    cx: jnp.ndarray
+    cy: jnp.ndarray
+    cz: jnp.ndarray
+    cl: jnp.ndarray
+    cm: jnp.ndarray
+    cn: jnp.ndarray
 
 
-def position_ned(state: State) -> jnp.ndarray:
-    """Inertial position (north, east, down) in m, as winds take it."""
-    return jnp.stack([state.x, state.y, -state.h])
+@pytree_dataclass
+class Aux:
+    """What the vector field was computed from, for the caller to reuse (SI).
+
+    Attributes:
+        rotation: NED -> body (:class:`~jaxflight.frames.Euler321` of phi, theta, psi).
+        air: :class:`~jaxflight.air.AirData` (airspeed, alpha, beta, Mach, dynamic pressure, wind).
+        surfaces: (elevator, aileron, rudder) deflections in effect (rad).
+        force: (X, Y, Z) aerodynamic force in body axes (N), thrust excluded.
+        moment: (L, M, N) aerodynamic moment about the cg in body axes (N m).
+        thrust: engine thrust (N), along body x.
+        thrust_levels: (idle, military, maximum) thrust (N) at this altitude and Mach
+            (:func:`jaxflight.engine.thrust_levels`).
+    """
+
+    rotation: Euler321
+    air: AirData
+    surfaces: tuple
+    force: tuple
+    moment: tuple
+    thrust: jnp.ndarray
+    thrust_levels: tuple
 
 
-def _air_data(params: F16Params, state: State, rot: _Rotation, wind: Wind, t) -> AirData:
-    wn, we, wd = (c for c in jnp.asarray(wind(t, position_ned(state)), state.u.dtype))
-    wx, wy, wz = rot.to_body(wn, we, wd)
-    ua, va, wa = state.u - wx, state.v - wy, state.w - wz
-    airspeed = safe_norm(jnp.stack([ua, va, wa]), axis=0)
-    atm = _atmosphere.evaluate(params.atmosphere, state.h)
-    alpha, beta, mach, qbar, rho = materialize(
-        atan2(wa, ua),
-        atan2(va, safe_norm(jnp.stack([ua, wa]), axis=0)),  # asin(va / airspeed)
-        airspeed / atm.speed_of_sound,
-        0.5 * atm.density * airspeed**2,
-        atm.density,
-    )
-    return AirData(
-        airspeed=airspeed, alpha=alpha, beta=beta, mach=mach, dynamic_pressure=qbar, density=rho,
-        wind_body=jnp.stack([wx, wy, wz]),
-    )  # fmt: skip
+def coefficients(params: F16Params, alpha, beta, airspeed, rates, surfaces) -> Coefficients:
+    """The book's coefficient build-up (Appendix A, subroutine F: CX, CY, CZ, Cl, Cm, Cn with the
+    damping derivatives; the cg-shift terms use CZ and CY after their damping terms).
 
-
-def air_data(params: F16Params, state: State, wind: Wind | None = None, t=0.0) -> AirData:
-    """Air-relative airspeed, alpha, beta, Mach and dynamic pressure."""
-    wind = check_wind(wind)
-    rot = _Rotation(state.phi, state.theta, state.psi)
-    return _air_data(params, state, rot, wind, jnp.asarray(t, dtype=state.u.dtype))
-
-
-def _surfaces(params: F16Params, state: State, controls: Controls):
-    if params.actuators.enabled:
-        return state.elevator, state.aileron, state.rudder
-    return controls.elevator, controls.aileron, controls.rudder
-
-
-def _loads(params: F16Params, state: State, surfaces, air: AirData):
-    """Aerodynamic force (N) and moment (N m) in body axes, and thrust (N).
-
-    The book's coefficient build-up (Appendix A, subroutine F, with CX, CY,
-    CZ, Cl, Cm, Cn and the damping derivatives; cg-shift terms use CZ and CY
-    after their damping terms).
+    Args:
+        params: the aircraft.
+        alpha, beta: angle of attack and sideslip of the air-relative velocity (rad).
+        airspeed: true airspeed (m/s), for the damping terms.
+        rates: (p, q, r) body rates (rad/s).
+        surfaces: (elevator, aileron, rudder) deflections (rad).
     """
     aero = params.aero
     el, ail, rdr = surfaces
-    alpha, beta, vt = air.alpha, air.beta, air.airspeed
+    p, q, r = rates
     ca = aero.cx.row_axis.cell(alpha)
     # tables sharing both axes are read in one lookup each
     cx_t, cm_t = _tables.stack(aero.cx, aero.cm).columns_at(ca, aero.cx.col_axis.cell(el))
@@ -231,27 +199,34 @@ def _loads(params: F16Params, state: State, surfaces, air: AirData):
     cz_t, cxq, cyr, cyp, czq, clr, clp, cmq, cnr, cnp = by_alpha.columns_at(ca)
     dail = ail / AILERON_FULL
     drdr = rdr / RUDDER_FULL
-    cq = safe_divide(params.chord * state.q, 2.0 * vt)
-    b2v = safe_divide(params.span, 2.0 * vt)
+    cq = safe_divide(params.chord * q, 2.0 * airspeed)
+    b2v = safe_divide(params.span, 2.0 * airspeed)
     dxcg = params.xcg_ref - params.xcg
 
     cx = cx_t + cq * cxq
-    cy = aero.cy_beta * beta + aero.cy_aileron * dail + aero.cy_rudder * drdr + b2v * (cyr * state.r + cyp * state.p)
+    cy = aero.cy_beta * beta + aero.cy_aileron * dail + aero.cy_rudder * drdr + b2v * (cyr * r + cyp * p)
     cz = cz_t * (1.0 - (CZ_BETA_SCALE * beta) ** 2) + aero.cz_elevator * (el / ELEVATOR_CZ_FULL) + cq * czq
-    cl = cl_t + dlda * dail + dldr * drdr + b2v * (clr * state.r + clp * state.p)
+    cl = cl_t + dlda * dail + dldr * drdr + b2v * (clr * r + clp * p)
     cm = cm_t + cq * cmq + cz * dxcg
-    cn = cn_t + dnda * dail + dndr * drdr + b2v * (cnr * state.r + cnp * state.p) - cy * dxcg * params.chord / params.span
-    qs = air.dynamic_pressure * params.wing_area
-    force = (qs * cx, qs * cy, qs * cz)
-    moment = (qs * params.span * cl, qs * params.chord * cm, qs * params.span * cn)
-    thrust = _engine.thrust(params.engine, state.power, state.h, air.mach)
-    return force, moment, thrust
+    cn = cn_t + dnda * dail + dndr * drdr + b2v * (cnr * r + cnp * p) - cy * dxcg * params.chord / params.span
+    return Coefficients(cx, cy, cz, cl, cm, cn)
 
 
-def _check(params: F16Params, state: State, controls: Controls) -> None:
+def _weak(leaf) -> bool:
+    """A Python number or a weakly typed array: it takes the params' dtype in arithmetic."""
+    return isinstance(leaf, (int, float)) or bool(getattr(leaf, "weak_type", False))
+
+
+def check_inputs(params: F16Params, state: State, controls: Controls | None = None) -> None:
+    """``TypeError`` / ``ValueError`` naming the argument unless ``params``, ``state`` and
+    ``controls`` are the model's types with floating scalar fields of the params' dtype (trace
+    time: free under ``jit``)."""
     if not isinstance(params, F16Params):
         raise TypeError(f"params must be jaxflight.f16.F16Params (from f16.default_params()), got {type(params).__name__}")
+    dtype = jnp.result_type(params.mass)
     for arg, obj, cls in (("state", state, State), ("controls", controls, Controls)):
+        if obj is None and arg == "controls":
+            continue
         if not isinstance(obj, cls):
             raise TypeError(f"{arg} must be jaxflight.f16.{cls.__name__}, got {type(obj).__name__}")
         for name, leaf in obj.__dict__.items():
@@ -261,23 +236,42 @@ def _check(params: F16Params, state: State, controls: Controls) -> None:
                     f"{arg}.{name} must be a scalar for one aircraft, got shape {shape}; "
                     "batch aircraft with jax.vmap"
                 )
-            dtype = jnp.result_type(leaf)
-            if not jnp.issubdtype(dtype, jnp.floating):
-                raise TypeError(f"{arg}.{name} must be a floating-point value, got dtype {dtype}")
+            leaf_dtype = jnp.result_type(leaf)
+            if not jnp.issubdtype(leaf_dtype, jnp.floating):
+                raise TypeError(f"{arg}.{name} must be a floating-point value, got dtype {leaf_dtype}")
+            if arg == "state" and leaf_dtype != dtype and not _weak(leaf):
+                raise TypeError(
+                    f"state.{name} is {leaf_dtype} but the params are {dtype}: give both in one dtype "
+                    f"(f16.default_params({leaf_dtype.name}) or cast the state)"
+                )
 
 
-def _derivatives(params: F16Params, state: State, controls: Controls, wind: Wind, t) -> tuple[State, Any]:
-    rot = _Rotation(state.phi, state.theta, state.psi)
-    air = _air_data(params, state, rot, wind, t)
-    surfaces = _surfaces(params, state, controls)
-    (fx, fy, fz), (mx, my, mz), thrust = _loads(params, state, surfaces, air)
+def _aux(params: F16Params, state: State, surfaces, wind: Wind, t, rotation: Euler321 | None) -> Aux:
+    rot = Euler321.of(state.phi, state.theta, state.psi) if rotation is None else rotation
+    air = _air_data(params.atmosphere, (state.u, state.v, state.w), rot.to_frame(*wind_at(wind, t, state)), state.h)
+    if params.actuators.enabled:
+        surfaces = (state.elevator, state.aileron, state.rudder)
+    c = coefficients(params, air.alpha, air.beta, air.airspeed, (state.p, state.q, state.r), surfaces)
+    qs = air.dynamic_pressure * params.wing_area
+    levels = _engine.thrust_levels(params.engine, state.h, air.mach)
+    return Aux(
+        rotation=rot, air=air, surfaces=tuple(surfaces), force=(qs * c.cx, qs * c.cy, qs * c.cz),
+        moment=(qs * params.span * c.cl, qs * params.chord * c.cm, qs * params.span * c.cn),
+        thrust=_engine.thrust_at(levels, state.power), thrust_levels=levels,
+    )  # fmt: skip
+
+
+def _rates(params: F16Params, state: State, controls: Controls, aux: Aux) -> State:
+    rot = aux.rotation
+    (fx, fy, fz), (mx, my, mz), thrust = aux.force, aux.moment, aux.thrust
     u, v, w, p, q, r = state.u, state.v, state.w, state.p, state.q, state.r
     g, m = params.g, params.mass
+    sphi, cphi, sth, cth = rot.sin_phi, rot.cos_phi, rot.sin_theta, rot.cos_theta
 
     # Eqs. (1)-(3): inertial velocity in rotating body axes.
-    u_dot = r * v - q * w - g * rot.sth + (fx + thrust) / m
-    v_dot = p * w - r * u + g * rot.cth * rot.sphi + fy / m
-    w_dot = q * u - p * v + g * rot.cth * rot.cphi + fz / m
+    u_dot = r * v - q * w - g * sth + (fx + thrust) / m
+    v_dot = p * w - r * u + g * cth * sphi + fy / m
+    w_dot = q * u - p * v + g * cth * cphi + fz / m
 
     # Eqs. (7)-(9) with the engine's angular momentum, solved for the rates.
     c, hx = params.inertia, params.engine_momentum
@@ -286,10 +280,10 @@ def _derivatives(params: F16Params, state: State, controls: Controls, wind: Wind
     r_dot = (c.c8 * p - c.c2 * r + c.c9 * hx) * q + c.c4 * mx + c.c9 * mz
 
     # Eqs. (10)-(12).
-    turn = q * rot.sphi + r * rot.cphi
-    phi_dot = p + turn * safe_divide(rot.sth, rot.cth)
-    theta_dot = q * rot.cphi - r * rot.sphi
-    psi_dot = safe_divide(turn, rot.cth)
+    turn = q * sphi + r * cphi
+    phi_dot = p + turn * safe_divide(sth, cth)
+    theta_dot = q * cphi - r * sphi
+    psi_dot = safe_divide(turn, cth)
 
     # Eqs. (4)-(6).
     n_dot, e_dot, d_dot = rot.to_ned(u, v, w)
@@ -309,21 +303,47 @@ def _derivatives(params: F16Params, state: State, controls: Controls, wind: Wind
     else:
         el_dot = ail_dot = rdr_dot = jnp.zeros_like(state.elevator)
 
-    # Materialised so that XLA does not copy this whole computation into each
-    # consumer when RK4 chains four evaluations (compile time and speed).
-    dstate = State(*materialize(
+    # materialised so that XLA does not copy this whole computation into each
+    # consumer when RK4 chains four evaluations (compile time and speed)
+    return State(*materialize(
         u_dot, v_dot, w_dot, p_dot, q_dot, r_dot, phi_dot, theta_dot, psi_dot,
         n_dot, e_dot, -d_dot, power_dot, el_dot, ail_dot, rdr_dot,
     ))  # fmt: skip
-    extras = (rot, air, surfaces, (fx, fy, fz), (mx, my, mz), thrust)
-    return dstate, extras
 
 
-def derivatives(params: F16Params, state: State, controls: Controls, wind: Wind | None = None, t=0.0) -> State:
-    """Time derivative of the state (a :class:`State` of rates, SI per s).
+def _time(t, state: State):
+    return jnp.asarray(t, jnp.result_type(state.u))
 
-    Pure: works under ``jit``, ``vmap`` and ``grad``. For one aircraft
-    (scalar fields); batch with ``jax.vmap``.
+
+def loads(params: F16Params, state: State, surfaces, wind: Wind | None = None, t=0.0, *, rotation: Euler321 | None = None) -> Aux:
+    """The first half of :func:`vector_field`: attitude, air data, aerodynamic loads and thrust,
+    everything the throttle does not change (a closed loop forms its thrust command from them).
+
+    Args:
+        params, state: the aircraft and its state.
+        surfaces: (elevator, aileron, rudder) commands (rad), the deflections in effect when the
+            actuators are disabled; with actuators the state's deflections act instead.
+        wind: a :class:`~jaxflight.Wind` (default calm); t: time (s).
+        rotation: the state's attitude, if the caller has it already.
+    """
+    wind = check_wind(wind)
+    check_inputs(params, state)
+    return _aux(params, state, surfaces, wind, _time(t, state), rotation)
+
+
+def rates(params: F16Params, state: State, controls: Controls, aux: Aux) -> State:
+    """The second half of :func:`vector_field`: the state's rates from ``aux`` (:func:`loads`) and
+    the controls (throttle 0-1 through the engine's gearing and power lag; surface commands, rad,
+    through the actuators)."""
+    check_inputs(params, state, controls)
+    return _rates(params, state, controls, aux)
+
+
+def vector_field(params: F16Params, state: State, controls: Controls, wind: Wind | None = None, t=0.0) -> tuple[State, Aux]:
+    """The time derivative of the state and what it was computed from.
+
+    Pure: works under ``jit``, ``vmap`` and ``grad``. For one aircraft (scalar fields); batch
+    with ``jax.vmap``.
 
     Args:
         params: the aircraft (:func:`~jaxflight.f16.default_params`).
@@ -331,66 +351,82 @@ def derivatives(params: F16Params, state: State, controls: Controls, wind: Wind 
         controls: throttle (0-1) and surface commands (rad).
         wind: a :class:`~jaxflight.Wind` (default: calm).
         t: time (s), for time-varying winds.
+
+    Returns:
+        ``(dstate, aux)``: a :class:`State` of rates (SI per s) and the :class:`Aux`.
     """
     wind = check_wind(wind)
-    _check(params, state, controls)
-    return _derivatives(params, state, controls, wind, jnp.asarray(t, dtype=state.u.dtype))[0]
+    check_inputs(params, state, controls)
+    aux = _aux(params, state, (controls.elevator, controls.aileron, controls.rudder), wind, _time(t, state), None)
+    return _rates(params, state, controls, aux), aux
+
+
+def derivatives(params: F16Params, state: State, controls: Controls, wind: Wind | None = None, t=0.0) -> State:
+    """The rates of :func:`vector_field` alone (a :class:`State` of rates, SI per s)."""
+    return vector_field(params, state, controls, wind, t)[0]
+
+
+def step(params: F16Params, state: State, controls: Controls, dt, wind: Wind | None = None, t=0.0) -> State:
+    """One classical RK4 step of ``dt`` (s; may be traced) from ``state`` at time ``t`` (s), the
+    controls held over the step. Pure: put it in your own ``lax.scan``, ``jit``, ``vmap``, ``grad``."""
+    wind = check_wind(wind)
+    check_inputs(params, state, controls)
+    return field_step(lambda y, tt: vector_field(params, y, controls, wind, tt), state, dt, t)
+
+
+def air_data(params: F16Params, state: State, wind: Wind | None = None, t=0.0) -> AirData:
+    """Air-relative airspeed, alpha, beta, Mach and dynamic pressure (:class:`~jaxflight.air.AirData`)."""
+    wind = check_wind(wind)
+    check_inputs(params, state)
+    rot = Euler321.of(state.phi, state.theta, state.psi)
+    return _air_data(params.atmosphere, (state.u, state.v, state.w), rot.to_frame(*wind_at(wind, _time(t, state), state)), state.h)
 
 
 def outputs(params: F16Params, state: State, controls: Controls, wind: Wind | None = None, t=0.0) -> Outputs:
     """Air data, forces and load factors for one state (see :class:`Outputs`)."""
-    wind = check_wind(wind)
-    _check(params, state, controls)
-    dstate, (rot, air, surfaces, force, moment, thrust) = _derivatives(
-        params, state, controls, wind, jnp.asarray(t, dtype=state.u.dtype)
-    )
+    dstate, aux = vector_field(params, state, controls, wind, t)
+    rot, air, force = aux.rotation, aux.air, aux.force
     vn, ve, vd = rot.to_ned(state.u, state.v, state.w)
-    speed = safe_norm(jnp.stack([vn, ve, vd]), axis=0)
+    path = path_angles((state.u, state.v, state.w), rot.to_ned)
     g, m = params.g, params.mass
+    normal = path.body.body_to_wind(force[0] + aux.thrust, force[1], force[2])[2]
     az = force[2] / m - params.sensor_offset * dstate.q
     ay = force[1] / m + params.sensor_offset * dstate.r
     return Outputs(
-        airspeed=air.airspeed,
-        alpha=air.alpha,
-        beta=air.beta,
-        mach=air.mach,
-        dynamic_pressure=air.dynamic_pressure,
-        speed=speed,
-        gamma=safe_arcsin(-vd / speed),
-        track=safe_arctan2(ve, vn),
-        ground_velocity=jnp.stack([vn, ve, vd]),
-        thrust=thrust,
-        force_body=jnp.stack(force),
-        moment_body=jnp.stack(moment),
-        load_factor=-force[2] / (m * g),
-        nz_sensor=-az / g - 1.0,
-        ny_sensor=ay / g,
-        surfaces=jnp.stack(surfaces),
-    )
+        airspeed=air.airspeed, alpha=air.alpha, beta=air.beta, mach=air.mach, dynamic_pressure=air.dynamic_pressure,
+        speed=path.speed, gamma=path.gamma, track=path.psi, ground_velocity=jnp.stack([vn, ve, vd]), thrust=aux.thrust,
+        force_body=jnp.stack(force), moment_body=jnp.stack(aux.moment), load_factor=-normal / (m * g),
+        body_load_factor=-force[2] / (m * g), nz_sensor=-az / g - 1.0, ny_sensor=ay / g, surfaces=jnp.stack(aux.surfaces),
+    )  # fmt: skip
 
 
-def envelope_status(params: F16Params, state: State, wind: Wind, t) -> jnp.ndarray:
+def envelope_status(params: F16Params, state: State, wind: Wind | None = None, t=0.0) -> jnp.ndarray:
     """``Status.LEFT_ENVELOPE`` outside the tables and atmosphere, else ``OK``.
 
-    The envelope: alpha and beta within the aerodynamic tables' breakpoints,
-    altitude from 0 to the top of the thrust tables (15,240 m) and the
-    atmosphere's validity, Mach up to the thrust tables' 1.0, airspeed at
-    least :data:`MIN_AIRSPEED`.
+    The envelope: alpha and beta within the aerodynamic tables' breakpoints, and the shared limits
+    of :func:`jaxflight.envelope.inside` (altitude 0 to 15,240 m and the atmosphere's top, Mach up
+    to 1.0, airspeed at least :data:`MIN_AIRSPEED`).
     """
-    rot = _Rotation(state.phi, state.theta, state.psi)
-    air = _air_data(params, state, rot, wind, t)
-    alpha_axis = params.aero.cx.row_axis
-    beta_axis = params.aero.cl.col_axis
-    thrust_axes = params.engine.idle
-    top = min(thrust_axes.row_axis.upper, _atmosphere.upper_limit(params.atmosphere))
-    inside = (
-        (air.alpha >= alpha_axis.lower)
-        & (air.alpha <= alpha_axis.upper)
-        & (air.beta >= beta_axis.lower)
-        & (air.beta <= beta_axis.upper)
-        & (state.h >= 0.0)
-        & (state.h <= top)
-        & (air.mach <= thrust_axes.col_axis.upper)
-        & (air.airspeed >= MIN_AIRSPEED)
+    air = air_data(params, state, wind, t)
+    ok = (
+        _envelope.within(air.alpha, params.aero.cx.row_axis)
+        & _envelope.within(air.beta, params.aero.cl.col_axis)
+        & _envelope.inside(params.engine, params.atmosphere, state.h, air.mach, air.airspeed)
     )
-    return jnp.where(inside, Status.OK, Status.LEFT_ENVELOPE).astype(jnp.int32)
+    return jnp.where(ok, Status.OK, Status.LEFT_ENVELOPE).astype(jnp.int32)
+
+
+def flight_path_at(params: F16Params, state: State, wind: Wind | None = None, t=0.0) -> FlightPath:
+    """The :class:`~jaxflight.FlightPath` of one state at time ``t`` (s): the point-mass model's
+    quantities (inertial V, gamma, psi; alpha, beta of the inertial velocity; the bank angle of the
+    wind axes, not the Euler roll angle; thrust; airspeed, alpha_eff, beta_eff)."""
+    wind = check_wind(wind)
+    check_inputs(params, state)
+    rot = Euler321.of(state.phi, state.theta, state.psi)
+    path = path_angles((state.u, state.v, state.w), rot.to_ned)
+    air = _air_data(params.atmosphere, (state.u, state.v, state.w), rot.to_frame(*wind_at(wind, _time(t, state), state)), state.h)
+    return FlightPath(
+        V=path.speed, gamma=path.gamma, psi=path.psi, x=state.x, y=state.y, h=state.h, alpha=path.alpha, beta=path.beta,
+        phi=path.phi, thrust=_engine.thrust(params.engine, state.power, state.h, air.mach), airspeed=air.airspeed,
+        alpha_eff=air.alpha, beta_eff=air.beta,
+    )  # fmt: skip

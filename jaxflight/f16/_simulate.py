@@ -7,11 +7,10 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 
-from jaxflight import engine as _engine
 from jaxflight import integrate
 from jaxflight._validate import schedule_inputs
-from jaxflight.f16._model import Controls, F16Params, State, _air_data, _check, _derivatives, _Rotation, envelope_status
-from jaxflight.flight_path import FlightPath, along_trajectory, path_angles
+from jaxflight.f16._model import Controls, F16Params, State, check_inputs, envelope_status, flight_path_at, vector_field
+from jaxflight.flight_path import along_trajectory
 from jaxflight.wind import Wind, check_wind
 
 ControlSchedule = Controls | Callable[[jnp.ndarray, State], Controls]
@@ -53,15 +52,16 @@ def simulate(
         A :class:`~jaxflight.Trajectory` of :class:`State` with its status.
     """
     wind = check_wind(wind)
-    dtype = initial.u.dtype if isinstance(initial, State) else jnp.result_type(float)
-    _check(params, initial, Controls(*(jnp.zeros((), dtype),) * 4))
+    check_inputs(params, initial)
+    dtype = jnp.result_type(initial.u)
     schedule, control_fn, n = schedule_inputs(
-        controls, Controls, "controls", initial, dtype, duration, n_steps, dt, lambda out: _check(params, initial, out)
+        controls, Controls, "controls", initial, dtype, duration, n_steps, dt, lambda out: check_inputs(params, initial, out)
     )
     return _rollout(params, initial, schedule, wind, control_fn, n, float(dt), save_every, checkpoint, check_envelope)
 
 
-_rollout = integrate.compiled_rollout(_derivatives, envelope_status)
+_rollout = integrate.compiled_rollout(vector_field, envelope_status)
+_flight_path_at = jax.jit(flight_path_at)
 
 
 def flight_path(params: F16Params, trajectory: integrate.Trajectory, wind: Wind | None = None) -> integrate.Trajectory:
@@ -69,7 +69,7 @@ def flight_path(params: F16Params, trajectory: integrate.Trajectory, wind: Wind 
     model's quantities (inertial V, gamma, psi; alpha, beta of the inertial
     velocity; the bank angle phi of the wind axes, not the Euler roll angle;
     thrust; airspeed, alpha_eff, beta_eff), with the names and units
-    :func:`jaxflight.point_mass.fly` gives.
+    :func:`jaxflight.point_mass.fly` gives (:func:`flight_path_at` at each saved time).
 
     ``wind`` must be the one the trajectory was flown in. Works on one
     trajectory; ``vmap`` it over a batch.
@@ -77,17 +77,8 @@ def flight_path(params: F16Params, trajectory: integrate.Trajectory, wind: Wind 
     return along_trajectory(params, trajectory, wind, State, "f16", _flight_path_at)
 
 
-@jax.jit
-def _flight_path_at(params, state, t, wind):
-    """The FlightPath of one state at time t (s)."""
-    rot = _Rotation(state.phi, state.theta, state.psi)
-    ned_to_body = jnp.stack([jnp.stack(rot.to_body(*e)) for e in jnp.eye(3, dtype=state.u.dtype)], axis=1)
-    velocity = jnp.stack(rot.to_ned(state.u, state.v, state.w))
-    speed, gamma, psi, alpha, beta, phi = path_angles(ned_to_body, velocity)
-    air = _air_data(params, state, rot, wind, t)
-    return FlightPath(
-        V=speed, gamma=gamma, psi=psi, x=state.x, y=state.y, h=state.h, alpha=alpha, beta=beta, phi=phi,
-        thrust=_engine.thrust(params.engine, state.power, state.h, air.mach),
-        airspeed=air.airspeed, alpha_eff=air.alpha, beta_eff=air.beta,
-    )  # fmt: skip
-
+def fly(params: F16Params, initial: State, controls: ControlSchedule, **options) -> integrate.Trajectory:
+    """:func:`simulate`, returned as a :class:`~jaxflight.FlightPath` trajectory (as
+    :func:`jaxflight.point_mass.fly`): same arguments as :func:`simulate`."""
+    trajectory = simulate(params, initial, controls, **options)
+    return flight_path(params, trajectory, options.get("wind"))

@@ -14,7 +14,6 @@ respect to the flight condition by the implicit function theorem
 from __future__ import annotations
 
 import functools
-import math
 
 import jax
 import jax.numpy as jnp
@@ -22,9 +21,10 @@ import jax.numpy as jnp
 from jaxflight import atmosphere as _atmosphere
 from jaxflight import engine as _engine
 from jaxflight._pytree import pytree_dataclass
-from jaxflight._solve import default_tol, solve_trim
-from jaxflight._validate import check_range, concrete
-from jaxflight.f16._model import MIN_AIRSPEED, Controls, F16Params, State, _derivatives, _Rotation
+from jaxflight._solve import solve_trim, trim_condition
+from jaxflight.air import wind_at
+from jaxflight.f16._model import Controls, F16Params, State, _aux, _rates
+from jaxflight.frames import Euler321
 from jaxflight.status import Status
 from jaxflight.wind import Wind, check_wind
 
@@ -40,12 +40,16 @@ RESIDUALS = ("u_dot", "v_dot", "w_dot", "p_dot", "q_dot", "r_dot", "climb_rate_e
 class TrimResult:
     """A trimmed flight condition.
 
+    The same fields as :class:`jaxflight.point_mass.TrimResult`.
+
     Attributes:
         state: the trimmed :class:`State` (inertial velocity includes the
             wind, if one was given).
-        controls: the trim :class:`Controls` (throttle 0-1, surfaces rad).
+        inputs: the trim :class:`Controls` (throttle 0-1, surfaces rad);
+            also as ``controls``.
         residual: (7,) the equations' residual at the solution, in the order
             RESIDUALS (m/s^2, rad/s^2, m/s).
+        turn_rate: rate of turn about the vertical (rad/s, positive right).
         status: :class:`~jaxflight.Status` code: OK, NOT_CONVERGED,
             CONTROL_LIMIT (converged but a control beyond its limit) or
             NONFINITE.
@@ -53,10 +57,16 @@ class TrimResult:
     """
 
     state: State
-    controls: Controls
+    inputs: Controls
     residual: jnp.ndarray
+    turn_rate: jnp.ndarray
     status: jnp.ndarray
     iterations: jnp.ndarray
+
+    @property
+    def controls(self) -> Controls:
+        """The trim controls, :attr:`inputs` (the name this model's inputs have)."""
+        return self.inputs
 
 
 def _unpack(z, airspeed, altitude, turn_rate):
@@ -75,7 +85,8 @@ def _unpack(z, airspeed, altitude, turn_rate):
 def _residual(params, z, condition):
     airspeed, altitude, gamma, turn_rate = condition
     state, controls = _unpack(z, airspeed, altitude, turn_rate)
-    d = _derivatives(params, state, controls, Wind.calm(), jnp.zeros_like(airspeed))[0]
+    aux = _aux(params, state, (controls.elevator, controls.aileron, controls.rudder), Wind.calm(), jnp.zeros_like(airspeed), None)
+    d = _rates(params, state, controls, aux)
     return jnp.stack([d.u, d.v, d.w, d.p, d.q, d.r, d.h - airspeed * jnp.sin(gamma)])
 
 
@@ -94,14 +105,18 @@ def trim(
     params: F16Params,
     airspeed,
     altitude,
+    *,
     gamma=0.0,
     turn_rate=0.0,
-    *,
+    heading=0.0,
     wind: Wind | None = None,
     tol: float | None = None,
     max_iter: int = 50,
 ) -> TrimResult:
     """Trim the F-16 for steady flight relative to the air.
+
+    The same keywords as :func:`jaxflight.point_mass.trim` (which has ``bank`` and
+    ``sideslip`` besides).
 
     Args:
         params: the aircraft.
@@ -110,48 +125,32 @@ def trim(
         gamma: flight-path angle relative to the air (rad), positive climbing.
         turn_rate: rate of turn about the vertical (rad/s), positive to the
             right; 0 gives wings-level flight. Turns are coordinated (beta = 0).
+        heading: heading relative to the air (rad) at t = 0 (the body's yaw angle).
         wind: an optional :class:`~jaxflight.Wind`; the aircraft is trimmed
             relative to the air and its inertial velocity is the air velocity
             plus the wind at t = 0 (exact for a constant wind).
         tol: tolerance on the largest residual component (default 1e-10 in
-            float64, 2e-3 in float32).
+            float64, 1e-4 in float32).
         max_iter: Newton iteration limit.
 
     Returns:
         A :class:`TrimResult`; check its ``status``.
 
     Concrete arguments outside the envelope (airspeed below 30 m/s, altitude
-    outside 0-15,240 m, Mach above 1.2, |gamma| >= 60 deg, |turn rate| above
-    0.5 rad/s) raise ``ValueError``. Under ``jit``/``vmap`` they are
+    outside 0-15,240 m, Mach above 1.2, |gamma| above 60 deg, |turn rate| above
+    0.5 rad/s, |heading| above 10 rad) raise ``ValueError``. Under ``jit``/``vmap`` they are
     not checked; the status reports a failed trim instead.
     """
     if not isinstance(params, F16Params):
         raise TypeError(f"params must be jaxflight.f16.F16Params, got {type(params).__name__}")
     wind = check_wind(wind)
-    top = min(params.engine.idle.row_axis.upper, _atmosphere.upper_limit(params.atmosphere))
-    check_range("airspeed", airspeed, MIN_AIRSPEED, 1e4, "m/s")
-    check_range("altitude", altitude, 0.0, top, "m", " (the thrust tables end at 15,240 m)")
-    check_range("gamma", gamma, -math.radians(60), math.radians(60), "rad")
-    check_range("turn_rate", turn_rate, -0.5, 0.5, "rad/s")
-    dtype = jnp.result_type(params.mass)
-    airspeed, altitude, gamma, turn_rate = (jnp.asarray(v, dtype) for v in (airspeed, altitude, gamma, turn_rate))
-    for name, v in (("airspeed", airspeed), ("altitude", altitude), ("gamma", gamma), ("turn_rate", turn_rate)):
-        if v.shape != ():
-            raise ValueError(f"{name} must be a scalar for one trim, got shape {v.shape}; batch trims with jax.vmap")
-    mach = concrete(airspeed / _atmosphere.evaluate(params.atmosphere, altitude).speed_of_sound)
-    if mach is not None and mach > MAX_TRIM_MACH:
-        raise ValueError(
-            f"airspeed {float(airspeed):g} m/s is Mach {float(mach):.3f} at {float(altitude):g} m; the thrust tables "
-            f"end at Mach 1 and trim extrapolates them only up to Mach {MAX_TRIM_MACH}"
-        )
-    tol = default_tol(dtype) if tol is None else float(tol)
-    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
-        raise ValueError(f"max_iter must be a positive int, got {max_iter!r}")
-    return _solve(params, airspeed, altitude, gamma, turn_rate, wind, tol, max_iter)
+    c, tol = trim_condition(params, MAX_TRIM_MACH, tol, max_iter, airspeed=airspeed, altitude=altitude, gamma=gamma,
+                            turn_rate=turn_rate, heading=heading)  # fmt: skip
+    return _solve(params, c["airspeed"], c["altitude"], c["gamma"], c["turn_rate"], c["heading"], wind, tol, max_iter)
 
 
 @functools.partial(jax.jit, static_argnames=("tol", "max_iter"))
-def _solve(params, airspeed, altitude, gamma, turn_rate, wind, tol, max_iter) -> TrimResult:
+def _solve(params, airspeed, altitude, gamma, turn_rate, heading, wind, tol, max_iter) -> TrimResult:
     dtype = airspeed.dtype
     condition = (airspeed, altitude, gamma, turn_rate)
 
@@ -162,10 +161,9 @@ def _solve(params, airspeed, altitude, gamma, turn_rate, wind, tol, max_iter) ->
     state, controls = _unpack(z, airspeed, altitude, turn_rate)
     residual = f(z)
 
-    # add the wind: inertial velocity = air velocity + wind (in body axes)
-    rot = _Rotation(state.phi, state.theta, state.psi)
-    wn, we, wd = (c for c in jnp.asarray(wind(jnp.zeros((), dtype), jnp.stack([state.x, state.y, -state.h])), dtype))
-    wx, wy, wz = rot.to_body(wn, we, wd)
+    # turn to the heading and add the wind: inertial velocity = air velocity + wind (in body axes)
+    state = state.replace(psi=heading)
+    wx, wy, wz = Euler321.of(state.phi, state.theta, state.psi).to_frame(*wind_at(wind, jnp.zeros((), dtype), state))
     state = state.replace(u=state.u + wx, v=state.v + wy, w=state.w + wz)
 
     limits = params.actuators.limits
@@ -183,13 +181,4 @@ def _solve(params, airspeed, altitude, gamma, turn_rate, wind, tol, max_iter) ->
     status = jnp.where(
         ~finite, Status.NONFINITE, jnp.where(~converged, Status.NOT_CONVERGED, jnp.where(within, Status.OK, Status.CONTROL_LIMIT))
     ).astype(jnp.int32)
-    return TrimResult(state=state, controls=controls, residual=residual, status=status, iterations=iterations)
-
-
-def turned_into_wind(state: State, heading, wind_ned) -> State:
-    """A calm-air trim ``state`` turned to ``heading`` (rad), its inertial
-    velocity the air velocity plus ``wind_ned`` (north, east, down, m/s):
-    the same air-relative flight in that (constant) wind."""
-    x = state.replace(psi=jnp.asarray(heading, state.u.dtype))
-    wx, wy, wz = _Rotation(x.phi, x.theta, x.psi).to_body(*(jnp.asarray(w, x.u.dtype) for w in wind_ned))
-    return x.replace(u=x.u + wx, v=x.v + wy, w=x.w + wz)
+    return TrimResult(state=state, inputs=controls, residual=residual, turn_rate=turn_rate, status=status, iterations=iterations)

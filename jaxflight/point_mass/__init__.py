@@ -4,28 +4,57 @@ Controls: angle of attack, sideslip, bank angle (first-order lags behind
 their commands; optionally a second-order bank response, ``Params.tau_phi_rate``) and thrust (through the F100 engine's power lag). The state
 is the inertial flight path, so any wind -- constant, gusting, varying in
 space -- enters through the air-relative velocity only.
+
+The model interface is :mod:`jaxflight.f16`'s: ``vector_field``, ``step``, ``envelope_status``,
+``flight_path_at``, ``trim`` with the same names, argument order and return types.
 """
 
 from jaxflight.point_mass._model import (
     MAX_GAMMA,
     MIN_AIRSPEED,
     TABLE_EDGE_TOLERANCE,
+    Aux,
     Command,
     Outputs,
     State,
     check_bank_state,
+    check_inputs,
+    check_lags_stable,
     derivatives,
     envelope_status,
+    flight_path_at,
+    loads,
     outputs,
+    rates,
+    step,
     step_response,
+    vector_field,
 )
-from jaxflight.point_mass._file import calibrated_params, load_params
-from jaxflight.point_mass._params import TAU_NAMES, Params, body_to_wind_coefficients, default_params, paper_table1
+from jaxflight.point_mass._file import (
+    FORMAT,
+    VERSION,
+    calibrated_params,
+    condition_record,
+    load_params,
+    read_calibration,
+    save_calibration,
+)
+from jaxflight.point_mass._params import (
+    TAU_NAMES,
+    Params,
+    body_to_wind_coefficients,
+    default_params,
+    paper_step_commands,
+    paper_table1,
+    paper_time_constants,
+)
 from jaxflight.point_mass._simulate import flight_path, fly, simulate
 from jaxflight.point_mass._trim import RESIDUALS, TrimResult, trim
 
 __all__ = [
-    "MAX_GAMMA", "MIN_AIRSPEED", "RESIDUALS", "TABLE_EDGE_TOLERANCE", "TAU_NAMES", "Command", "Outputs", "Params",
-    "State", "TrimResult", "body_to_wind_coefficients", "calibrated_params", "check_bank_state", "default_params", "derivatives",
-    "envelope_status", "flight_path", "fly", "load_params", "outputs", "paper_table1", "simulate", "step_response", "trim",
+    "FORMAT", "MAX_GAMMA", "MIN_AIRSPEED", "VERSION", "condition_record", "read_calibration", "save_calibration", "RESIDUALS", "TABLE_EDGE_TOLERANCE", "TAU_NAMES", "Aux", "Command", "Outputs", "Params",
+    "State", "TrimResult", "body_to_wind_coefficients", "calibrated_params", "check_bank_state", "check_inputs",
+    "check_lags_stable", "default_params", "derivatives", "envelope_status", "flight_path", "flight_path_at", "fly",
+    "load_params", "loads", "outputs", "paper_step_commands", "paper_table1", "paper_time_constants", "rates", "simulate", "step", "step_response", "trim",
+    "vector_field",
 ]  # fmt: skip

@@ -1,4 +1,4 @@
-"""The four-control point-mass model: state, command, derivatives, outputs.
+"""The four-control point-mass model: state, command, vector field, step, outputs.
 
 Equations (the paper's Eqs. 13-35, with the corrections of
 ``shared/paper/EQUATION_NOTES.md``). The state holds the *inertial* velocity
@@ -53,20 +53,22 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from jaxflight import atmosphere as _atmosphere
 from jaxflight import engine as _engine
-from jaxflight._fastmath import atan2
-from jaxflight.integrate import RK4_REAL_LIMIT
+from jaxflight import envelope as _envelope
 from jaxflight._numerics import materialize, safe_divide, safe_norm, sincos_once
 from jaxflight._pytree import pytree_dataclass
 from jaxflight._validate import concrete
+from jaxflight.air import AirData, air_data as _air_data, wind_at
+from jaxflight.flight_path import FlightPath
+from jaxflight.frames import Euler321, WindToBody
+from jaxflight.integrate import RK4_REAL_LIMIT, field_step
 from jaxflight.point_mass._params import Params
 from jaxflight.status import Status
 from jaxflight.wind import Wind, check_wind
 
-MIN_AIRSPEED = 30.0
-"""Airspeed (m/s) below which a rollout reports leaving the envelope (the same
-bound as the rigid body's); public calls with a concrete state raise below it."""
+MIN_AIRSPEED = _envelope.MIN_AIRSPEED
+"""Airspeed (m/s) below which a rollout reports leaving the envelope (:mod:`jaxflight.envelope`);
+public calls with a concrete state raise below it."""
 TABLE_EDGE_TOLERANCE = 1e-5
 """Angle (rad) by which alpha_eff and beta_eff may pass the tables' last
 breakpoints before a rollout reports leaving the envelope: commands given to
@@ -146,7 +148,7 @@ class Outputs:
             -y of the wind axes Phi_w of the inertial velocity (L', D', C').
         load_factor: (L' + T sin alpha) / (m g): aerodynamic and thrust force
             along -z of Phi_w, in g (1 / cos phi in a level turn without side
-            force).
+            force; the rigid body's ``Outputs.load_factor``, the same quantity).
         lateral_load_factor: -(C' + T cos alpha sin beta) / (m g): the same
             along +y of Phi_w, in g.
         ground_velocity: (3,) inertial velocity north, east, down (m/s).
@@ -171,104 +173,53 @@ class Outputs:
     wind_body: jnp.ndarray
 
 
-class _Trig:
-    """Sines and cosines of the state's five angles, computed once."""
+@pytree_dataclass
+class Aux:
+    """What the vector field was computed from, for the caller to reuse (SI).
 
-    def __init__(self, state: State):
-        # behind a fusion barrier: without it XLA recomputes each in every consumer
-        (self.sg, self.sp, self.sa, self.sb, self.sf), (self.cg, self.cp, self.ca, self.cb, self.cf) = sincos_once(
-            state.gamma, state.psi, state.alpha, state.beta, state.phi
-        )
+    Attributes:
+        wind_axes: NED -> the wind axes Phi_w (:class:`~jaxflight.frames.Euler321` of phi,
+            gamma, psi).
+        body: E1(alpha, beta), body -> Phi_w (:class:`~jaxflight.frames.WindToBody`).
+        air: :class:`~jaxflight.air.AirData` (airspeed V_a, alpha_eff, beta_eff, Mach, Q, wind).
+        lift, drag, side: L, D, C (N) along -z, -x, -y of the air-relative wind axes
+            (with the pitch-rate lift, where ``Params.cl_q`` is given).
+        lift_prime, drag_prime, side_prime: L', D', C' (N) along -z, -x, -y of Phi_w.
+        thrust: engine thrust (N), along body x.
+        thrust_levels: (idle, military, maximum) thrust (N) at this altitude and Mach
+            (:func:`jaxflight.engine.thrust_levels`).
+    """
 
-    def ned_to_body(self, n, e, d):
-        """A NED vector in body axes: E1^T Rx(phi) Ry(gamma) Rz(psi)."""
-        a1, a2 = self.cp * n + self.sp * e, -self.sp * n + self.cp * e  # Rz(psi)
-        b1, b3 = self.cg * a1 - self.sg * d, self.sg * a1 + self.cg * d  # Ry(gamma)
-        c2, c3 = self.cf * a2 + self.sf * b3, -self.sf * a2 + self.cf * b3  # Rx(phi)
-        return self.wind_to_body(b1, c2, c3)
-
-    def wind_to_body(self, w1, w2, w3):
-        """E1(alpha, beta)^T: wind-axes components to body axes."""
-        ca, sa, cb, sb = self.ca, self.sa, self.cb, self.sb
-        return ca * cb * w1 - ca * sb * w2 - sa * w3, sb * w1 + cb * w2, sa * cb * w1 - sa * sb * w2 + ca * w3
-
-    def body_to_wind(self, x, y, z):
-        """E1(alpha, beta): body components to wind axes."""
-        ca, sa, cb, sb = self.ca, self.sa, self.cb, self.sb
-        return ca * cb * x + sb * y + sa * cb * z, -ca * sb * x + cb * y - sa * sb * z, -sa * x + ca * z
-
-
-def position_ned(state: State) -> jnp.ndarray:
-    """Inertial position (north, east, down) in m, as winds take it."""
-    return jnp.stack([state.x, state.y, -state.h])
+    wind_axes: Euler321
+    body: WindToBody
+    air: AirData
+    lift: jnp.ndarray
+    drag: jnp.ndarray
+    side: jnp.ndarray
+    lift_prime: jnp.ndarray
+    drag_prime: jnp.ndarray
+    side_prime: jnp.ndarray
+    thrust: jnp.ndarray
+    thrust_levels: tuple
 
 
-class _Air:
-    """Air-relative velocity, air data and the aerodynamic forces of one state."""
-
-    def __init__(self, params: Params, state: State, trig: _Trig, wind: Wind, t):
-        wn, we, wd = (c for c in jnp.asarray(wind(t, position_ned(state)), state.V.dtype))
-        self.wind_body = trig.ned_to_body(wn, we, wd)
-        wx, wy, wz = self.wind_body
-        v = state.V
-        # Eqs. (29)-(31): body components of the inertial velocity minus the wind
-        vax, vay, vaz = v * trig.ca * trig.cb - wx, v * trig.sb - wy, v * trig.sa * trig.cb - wz
-        self.velocity = (vax, vay, vaz)
-        self.airspeed = safe_norm(jnp.stack([vax, vay, vaz]), axis=0)  # Eq. (28)
-        atm = _atmosphere.evaluate(params.atmosphere, state.h)
-        horizontal = safe_norm(jnp.stack([vax, vaz]), axis=0)
-        alpha_eff, beta_eff, qbar, mach = materialize(
-            atan2(vaz, vax),  # Eq. (26) corrected
-            atan2(vay, horizontal),  # Eq. (27): asin(V_ay / V_a)
-            0.5 * atm.density * self.airspeed**2,  # Eq. (32) with V_a
-            self.airspeed / atm.speed_of_sound,
-        )
-        self.alpha_eff, self.beta_eff, self.dynamic_pressure, self.mach = alpha_eff, beta_eff, qbar, mach
-        table = params.coefficients()
-        c_l, c_d, c_c = table.columns_at(table.row_axis.cell(alpha_eff), table.col_axis.cell(beta_eff))
-        qs = qbar * params.wing_area
-        self.lift, self.drag, self.side = qs * c_l, qs * c_d, qs * c_c  # Eqs. (19)-(21)
-        # Eqs. (22)-(25): E2 = E1(alpha_eff, beta_eff)^T maps the air-relative
-        # wind axes to body axes; its columns, from the air velocity itself:
-        inv_airspeed = 1.0 / self.airspeed  # one division: they break XLA's fusions
-        u = vax * inv_airspeed, vay * inv_airspeed, vaz * inv_airspeed  # x of the air wind axes
-        inv_horizontal = safe_divide(1.0, horizontal)
-        cae, sae = vax * inv_horizontal, vaz * inv_horizontal
-        cbe = horizontal * inv_airspeed
-        sbe = u[1]
-        col_y = (-cae * sbe, cbe, -sae * sbe)
-        col_z = (-sae, jnp.zeros_like(sae), cae)
-        body = tuple(self.drag * u[i] + self.side * col_y[i] + self.lift * col_z[i] for i in range(3))
-        self.drag_prime, self.side_prime, self.lift_prime = trig.body_to_wind(*body)
-        self._col_z = col_z
-
-    def add_pitch_rate_lift(self, params: Params, state: State, trig: _Trig, thrust, alpha_dot, inv_v) -> None:
-        """Add the optional lift of the pitch rate, Q S cl_q chord q / (2 V_a) (``Params.cl_q``).
-
-        q = cos(beta) q_w + alpha', with q_w the pitch rate of the wind axes
-        Phi_w, gamma' cos phi + psi' cos gamma sin phi = (T sin alpha + L') /
-        (m V) - g cos gamma cos phi / V (Eqs. 14-15; the side force drops out).
-        L' holds the increment itself; q_w being linear in it, it is solved
-        for exactly. What q leaves out: sin(beta) times the wind axes' roll
-        rate, small at the tables' sideslips.
-        """
-        m = params.mass
-        per_lift = trig.body_to_wind(*self._col_z)  # (D', C', L') of a unit lift
-        gain = self.dynamic_pressure * params.wing_area * params.cl_q * params.chord * (0.5 / self.airspeed)  # N per rad/s
-        q_w0 = (thrust * trig.sa + self.lift_prime) * (1.0 / m) * inv_v - params.g * trig.cg * trig.cf * inv_v
-        delta = gain * (trig.cb * q_w0 + alpha_dot) / (1.0 - gain * trig.cb * per_lift[2] * (1.0 / m) * inv_v)
-        self.lift = self.lift + delta
-        self.drag_prime, self.side_prime, self.lift_prime = (
-            f + delta * k for f, k in zip((self.drag_prime, self.side_prime, self.lift_prime), per_lift)
-        )
+def _weak(leaf) -> bool:
+    """A Python number or a weakly typed array: it takes the params' dtype in arithmetic."""
+    return isinstance(leaf, (int, float)) or bool(getattr(leaf, "weak_type", False))
 
 
-def _check(params: Params, state: State, command: Command) -> None:
-    """Types and shapes (trace time); values when they are concrete."""
+def check_inputs(params: Params, state: State, command: Command | None = None) -> None:
+    """``TypeError`` / ``ValueError`` naming the argument unless ``params``, ``state`` and
+    ``command`` are the model's types with floating scalar fields of the params' dtype (trace
+    time); with concrete values also that they are finite and the speed at least
+    :data:`MIN_AIRSPEED`."""
     if not isinstance(params, Params):
         raise TypeError(f"params must be jaxflight.point_mass.Params (from point_mass.default_params()), got {type(params).__name__}")
     params.check()
+    dtype = jnp.result_type(params.mass)
     for arg, obj, cls in (("state", state, State), ("command", command, Command)):
+        if obj is None and arg == "command":
+            continue
         if not isinstance(obj, cls):
             raise TypeError(f"{arg} must be jaxflight.point_mass.{cls.__name__}, got {type(obj).__name__}")
         for name, leaf in obj.__dict__.items():
@@ -277,9 +228,14 @@ def _check(params: Params, state: State, command: Command) -> None:
             shape = jnp.shape(leaf)
             if shape != ():
                 raise ValueError(f"{arg}.{name} must be a scalar for one aircraft, got shape {shape}; batch aircraft with jax.vmap")
-            dtype = jnp.result_type(leaf)
-            if not jnp.issubdtype(dtype, jnp.floating):
-                raise TypeError(f"{arg}.{name} must be a floating-point value, got dtype {dtype}")
+            leaf_dtype = jnp.result_type(leaf)
+            if not jnp.issubdtype(leaf_dtype, jnp.floating):
+                raise TypeError(f"{arg}.{name} must be a floating-point value, got dtype {leaf_dtype}")
+            if arg == "state" and leaf_dtype != dtype and not _weak(leaf):
+                raise TypeError(
+                    f"state.{name} is {leaf_dtype} but the params are {dtype}: give both in one dtype "
+                    f"(point_mass.default_params({leaf_dtype.name}) or cast the state)"
+                )
             value = concrete(leaf)
             if value is not None and not np.all(np.isfinite(value)):
                 raise ValueError(f"{arg}.{name} is {float(value)!r}; every field must be finite")
@@ -355,45 +311,116 @@ def _bank_rates(params: Params, state: State, command: Command):
     return jnp.where(first, demand, state.phi_rate), jnp.where(first, 0.0, lag)
 
 
-def _derivatives(params: Params, state: State, command: Command, wind: Wind, t):
-    trig = _Trig(state)
-    air = _Air(params, state, trig, wind, t)
-    m, g, v = params.mass, params.g, state.V
+def _frames(state: State) -> tuple[Euler321, WindToBody]:
+    """The wind axes and E1 from the state's five angles (their sines and cosines computed once,
+    behind one fusion barrier: without it XLA recomputes each in every consumer)."""
+    (sg, sp, sa, sb, sf), (cg, cp, ca, cb, cf) = sincos_once(state.gamma, state.psi, state.alpha, state.beta, state.phi)
+    return Euler321(sf, cf, sg, cg, sp, cp), WindToBody(sa, ca, sb, cb)
 
+
+def _aux(params: Params, state: State, alpha_command, wind: Wind, t) -> Aux:
+    wind_axes, body = _frames(state)
+    v, ca, sa, cb, sb = state.V, body.cos_alpha, body.sin_alpha, body.cos_beta, body.sin_beta
+    # Eqs. (29)-(31): body components of the inertial velocity minus the wind (in body axes)
+    wind_body = body.wind_to_body(*wind_axes.to_frame(*wind_at(wind, t, state)))
+    air = _air_data(params.atmosphere, (v * ca * cb, v * sb, v * sa * cb), wind_body, state.h)
+    table = params.coefficients()
+    c_l, c_d, c_c = table.columns_at(table.row_axis.cell(air.alpha), table.col_axis.cell(air.beta))
+    qs = air.dynamic_pressure * params.wing_area
+    lift, drag, side = qs * c_l, qs * c_d, qs * c_c  # Eqs. (19)-(21)
+    # Eqs. (22)-(25): E2 = E1(alpha_eff, beta_eff)^T maps the air-relative wind axes to body
+    # axes; its columns, from the air velocity itself
+    vax, vay, vaz = air.velocity_body[0], air.velocity_body[1], air.velocity_body[2]
+    horizontal = safe_norm(jnp.stack([vax, vaz]), axis=0)
+    inv_airspeed = 1.0 / air.airspeed  # one division: they break XLA's fusions
+    col_x = vax * inv_airspeed, vay * inv_airspeed, vaz * inv_airspeed  # x of the air wind axes
+    inv_horizontal = safe_divide(1.0, horizontal)
+    cae, sae = vax * inv_horizontal, vaz * inv_horizontal
+    cbe, sbe = horizontal * inv_airspeed, col_x[1]
+    col_y = (-cae * sbe, cbe, -sae * sbe)
+    col_z = (-sae, jnp.zeros_like(sae), cae)
+    force = tuple(drag * col_x[i] + side * col_y[i] + lift * col_z[i] for i in range(3))
+    drag_prime, side_prime, lift_prime = body.body_to_wind(*force)
     levels = _engine.thrust_levels(params.engine, state.h, air.mach)
     thrust = _engine.thrust_at(levels, state.power)
-    throttle = _engine.throttle_at(levels, command.thrust)
-    power_dot = _engine.power_rate(state.power, _engine.commanded_power(throttle))
-
-    ca, sa, cb, sb, cf, sf, cg, sg = trig.ca, trig.sa, trig.cb, trig.sb, trig.cf, trig.sf, trig.cg, trig.sg
-    inv_m, inv_v = 1.0 / m, safe_divide(1.0, v)
-    alpha_dot = (command.alpha - state.alpha) * (1.0 / params.tau_alpha)  # (33)
     if params.cl_q is not None:  # beyond the paper: lift of the pitch rate
-        air.add_pitch_rate_lift(params, state, trig, thrust, alpha_dot, inv_v)
-    v_dot = (thrust * ca * cb - air.drag_prime) * (1.0 / m) - g * sg  # (13)
-    lift_side = thrust * (cf * sa + sf * ca * sb) + air.lift_prime * cf + air.side_prime * sf
+        # q = cos(beta) q_w + alpha', q_w the pitch rate of Phi_w, gamma' cos phi + psi' cos gamma
+        # sin phi = (T sin alpha + L') / (m V) - g cos gamma cos phi / V (Eqs. 14-15; the side
+        # force drops out). L' holds the increment itself; q_w being linear in it, it is solved
+        # for exactly. Left out: sin(beta) times the wind axes' roll rate, small at the tables'
+        # sideslips.
+        m, inv_v = params.mass, safe_divide(1.0, v)
+        alpha_dot = (alpha_command - state.alpha) * (1.0 / params.tau_alpha)  # (33)
+        per_lift = body.body_to_wind(*col_z)  # (D', C', L') of a unit lift
+        gain = air.dynamic_pressure * params.wing_area * params.cl_q * params.chord * (0.5 / air.airspeed)  # N per rad/s
+        q_w0 = (thrust * sa + lift_prime) * (1.0 / m) * inv_v - params.g * wind_axes.cos_theta * wind_axes.cos_phi * inv_v
+        delta = gain * (cb * q_w0 + alpha_dot) / (1.0 - gain * cb * per_lift[2] * (1.0 / m) * inv_v)
+        lift = lift + delta
+        drag_prime, side_prime, lift_prime = (f + delta * k for f, k in zip((drag_prime, side_prime, lift_prime), per_lift))
+    return Aux(
+        wind_axes=wind_axes, body=body, air=air, lift=lift, drag=drag, side=side, lift_prime=lift_prime,
+        drag_prime=drag_prime, side_prime=side_prime, thrust=thrust, thrust_levels=levels,
+    )  # fmt: skip
+
+
+def _rates(params: Params, state: State, command: Command, aux: Aux) -> State:
+    m, g, v, thrust = params.mass, params.g, state.V, aux.thrust
+    wa, b = aux.wind_axes, aux.body
+    ca, sa, cb, sb = b.cos_alpha, b.sin_alpha, b.cos_beta, b.sin_beta
+    cf, sf, cg, sg, cp, sp = wa.cos_phi, wa.sin_phi, wa.cos_theta, wa.sin_theta, wa.cos_psi, wa.sin_psi
+    power_dot, _ = _engine.power_rate_for_thrust(aux.thrust_levels, state.power, command.thrust)
+    inv_m, inv_v = 1.0 / m, safe_divide(1.0, v)
+    v_dot = (thrust * ca * cb - aux.drag_prime) * (1.0 / m) - g * sg  # (13)
+    lift_side = thrust * (cf * sa + sf * ca * sb) + aux.lift_prime * cf + aux.side_prime * sf
     gamma_dot = (lift_side * inv_m - g * cg) * inv_v  # (14)
-    turn = thrust * (sf * sa - cf * ca * sb) + air.lift_prime * sf - air.side_prime * cf
+    turn = thrust * (sf * sa - cf * ca * sb) + aux.lift_prime * sf - aux.side_prime * cf
     psi_dot = turn * inv_m * safe_divide(inv_v, cg)  # (15)
     phi_dot, phi_rate_dot = _bank_rates(params, state, command)
-    rates = materialize(
+    rates_ = materialize(
         v_dot, gamma_dot, psi_dot,
-        v * cg * trig.cp, v * cg * trig.sp, v * sg,  # (16)-(18)
-        alpha_dot,  # (33)-(35)
+        v * cg * cp, v * cg * sp, v * sg,  # (16)-(18)
+        (command.alpha - state.alpha) * (1.0 / params.tau_alpha),  # (33)-(35)
         (command.beta - state.beta) * (1.0 / params.tau_beta),
         phi_dot,
         power_dot,
         *(() if phi_rate_dot is None else (phi_rate_dot,)),
     )  # fmt: skip
-    dstate = State(*rates[:10], phi_rate=rates[10] if phi_rate_dot is not None else None)
-    return dstate, (trig, air, thrust)
+    return State(*rates_[:10], phi_rate=rates_[10] if phi_rate_dot is not None else None)
 
 
-def derivatives(params: Params, state: State, command: Command, wind: Wind | None = None, t=0.0) -> State:
-    """Time derivative of the state (a :class:`State` of rates, SI per s).
+def _time(t, state: State):
+    return jnp.asarray(t, jnp.result_type(state.V))
 
-    Pure: works under ``jit``, ``vmap`` and ``grad``. For one aircraft
-    (scalar fields); batch with ``jax.vmap``.
+
+def loads(params: Params, state: State, alpha_command, wind: Wind | None = None, t=0.0) -> Aux:
+    """The first half of :func:`vector_field`: frames, air data, aerodynamic forces and thrust,
+    everything the thrust command does not change (a closed loop forms its thrust command from
+    them).
+
+    Args:
+        params, state: the aircraft and its state.
+        alpha_command: the commanded angle of attack (rad); read only for the pitch-rate lift
+            (``Params.cl_q``), which depends on alpha'.
+        wind: a :class:`~jaxflight.Wind` (default calm); t: time (s).
+    """
+    wind = check_wind(wind)
+    check_inputs(params, state)
+    return _aux(params, state, alpha_command, wind, _time(t, state))
+
+
+def rates(params: Params, state: State, command: Command, aux: Aux) -> State:
+    """The second half of :func:`vector_field`: the state's rates from ``aux`` (:func:`loads`)
+    and the command (alpha, beta, phi through their lags; the thrust, N, through the engine's
+    throttle chain and power lag)."""
+    check_inputs(params, state, command)
+    return _rates(params, state, command, aux)
+
+
+def vector_field(params: Params, state: State, command: Command, wind: Wind | None = None, t=0.0) -> tuple[State, Aux]:
+    """The time derivative of the state and what it was computed from.
+
+    Pure: works under ``jit``, ``vmap`` and ``grad``. For one aircraft (scalar fields); batch
+    with ``jax.vmap``.
 
     Args:
         params: the aircraft (:func:`~jaxflight.point_mass.default_params`).
@@ -402,54 +429,83 @@ def derivatives(params: Params, state: State, command: Command, wind: Wind | Non
         wind: a :class:`~jaxflight.Wind` (default: calm).
         t: time (s), for time-varying winds.
 
-    A concrete state with a non-finite field or a speed below
-    :data:`MIN_AIRSPEED` raises ``ValueError``; traced states are not
-    checked here (rollouts report a per-sample status).
+    Returns:
+        ``(dstate, aux)``: a :class:`State` of rates (SI per s) and the :class:`Aux`.
+
+    A concrete state with a non-finite field or a speed below :data:`MIN_AIRSPEED` raises
+    ``ValueError``; traced states are not checked here (rollouts report a per-sample status).
     """
     wind = check_wind(wind)
-    _check(params, state, command)
-    return _derivatives(params, state, command, wind, jnp.asarray(t, dtype=state.V.dtype))[0]
+    check_inputs(params, state, command)
+    aux = _aux(params, state, command.alpha, wind, _time(t, state))
+    return _rates(params, state, command, aux), aux
+
+
+def derivatives(params: Params, state: State, command: Command, wind: Wind | None = None, t=0.0) -> State:
+    """The rates of :func:`vector_field` alone (a :class:`State` of rates, SI per s)."""
+    return vector_field(params, state, command, wind, t)[0]
+
+
+def step(params: Params, state: State, command: Command, dt, wind: Wind | None = None, t=0.0) -> State:
+    """One classical RK4 step of ``dt`` (s; may be traced) from ``state`` at time ``t`` (s), the
+    command held over the step. Pure: put it in your own ``lax.scan``, ``jit``, ``vmap``, ``grad``."""
+    wind = check_wind(wind)
+    check_inputs(params, state, command)
+    return field_step(lambda y, tt: vector_field(params, y, command, wind, tt), state, dt, t)
 
 
 def outputs(params: Params, state: State, command: Command, wind: Wind | None = None, t=0.0) -> Outputs:
     """Thrust, air data, forces and load factor for one state (see :class:`Outputs`)."""
-    wind = check_wind(wind)
-    _check(params, state, command)
-    _, (trig, air, thrust) = _derivatives(params, state, command, wind, jnp.asarray(t, dtype=state.V.dtype))
-    v = state.V
-    ground = jnp.stack([v * trig.cg * trig.cp, v * trig.cg * trig.sp, -v * trig.sg])
+    _, aux = vector_field(params, state, command, wind, t)
+    air, thrust, b = aux.air, aux.thrust, aux.body
+    ground = jnp.stack(aux.wind_axes.to_ned(state.V, jnp.zeros_like(state.V), jnp.zeros_like(state.V)))
     return Outputs(
-        thrust=thrust, alpha_eff=air.alpha_eff, beta_eff=air.beta_eff, airspeed=air.airspeed, mach=air.mach,
-        dynamic_pressure=air.dynamic_pressure, L=air.lift, D=air.drag, C=air.side,
-        L_prime=air.lift_prime, D_prime=air.drag_prime, C_prime=air.side_prime,
-        load_factor=(air.lift_prime + thrust * trig.sa) / (params.mass * params.g),
-        lateral_load_factor=-(air.side_prime + thrust * trig.ca * trig.sb) / (params.mass * params.g),
-        ground_velocity=ground, wind_body=jnp.stack(air.wind_body),
+        thrust=thrust, alpha_eff=air.alpha, beta_eff=air.beta, airspeed=air.airspeed, mach=air.mach,
+        dynamic_pressure=air.dynamic_pressure, L=aux.lift, D=aux.drag, C=aux.side,
+        L_prime=aux.lift_prime, D_prime=aux.drag_prime, C_prime=aux.side_prime,
+        load_factor=(aux.lift_prime + thrust * b.sin_alpha) / (params.mass * params.g),
+        lateral_load_factor=-(aux.side_prime + thrust * b.cos_alpha * b.sin_beta) / (params.mass * params.g),
+        ground_velocity=ground, wind_body=air.wind_body,
     )  # fmt: skip
 
 
-def envelope_status(params: Params, state: State, wind: Wind, t) -> jnp.ndarray:
+def _air(params: Params, state: State, wind: Wind, t) -> AirData:
+    wind_axes, body = _frames(state)
+    v, ca, sa, cb, sb = state.V, body.cos_alpha, body.sin_alpha, body.cos_beta, body.sin_beta
+    wind_body = body.wind_to_body(*wind_axes.to_frame(*wind_at(wind, t, state)))
+    return _air_data(params.atmosphere, (v * ca * cb, v * sb, v * sa * cb), wind_body, state.h)
+
+
+def envelope_status(params: Params, state: State, wind: Wind | None = None, t=0.0) -> jnp.ndarray:
     """``Status.LEFT_ENVELOPE`` outside the model's envelope, else ``OK``.
 
-    The envelope: alpha_eff and beta_eff within the aerodynamic tables'
-    breakpoints, altitude from 0 to the top of the thrust tables (15,240 m)
-    and of the atmosphere, Mach up to the thrust tables' 1.0, airspeed at
-    least :data:`MIN_AIRSPEED` and |gamma| at most :data:`MAX_GAMMA`.
+    The envelope: alpha_eff and beta_eff within the aerodynamic tables' breakpoints (give or take
+    :data:`TABLE_EDGE_TOLERANCE`), |gamma| at most :data:`MAX_GAMMA`, the inertial speed at least
+    :data:`MIN_AIRSPEED`, and the shared limits of :func:`jaxflight.envelope.inside` (altitude 0 to
+    15,240 m and the atmosphere's top, Mach up to 1.0, airspeed at least :data:`MIN_AIRSPEED`).
     """
-    trig = _Trig(state)
-    air = _Air(params, state, trig, wind, t)
-    top = min(params.engine.idle.row_axis.upper, _atmosphere.upper_limit(params.atmosphere))
-    a_axis, b_axis, tol = params.cl.row_axis, params.cl.col_axis, TABLE_EDGE_TOLERANCE
-    inside = (
-        (air.alpha_eff >= a_axis.lower - tol)
-        & (air.alpha_eff <= a_axis.upper + tol)
-        & (air.beta_eff >= b_axis.lower - tol)
-        & (air.beta_eff <= b_axis.upper + tol)
-        & (state.h >= 0.0)
-        & (state.h <= top)
-        & (air.mach <= params.engine.idle.col_axis.upper)
-        & (air.airspeed >= MIN_AIRSPEED)
+    wind = check_wind(wind)
+    check_inputs(params, state)
+    air = _air(params, state, wind, _time(t, state))
+    ok = (
+        _envelope.within(air.alpha, params.cl.row_axis, TABLE_EDGE_TOLERANCE)
+        & _envelope.within(air.beta, params.cl.col_axis, TABLE_EDGE_TOLERANCE)
+        & _envelope.inside(params.engine, params.atmosphere, state.h, air.mach, air.airspeed)
         & (state.V >= MIN_AIRSPEED)
         & (jnp.abs(state.gamma) <= MAX_GAMMA)
     )
-    return jnp.where(inside, Status.OK, Status.LEFT_ENVELOPE).astype(jnp.int32)
+    return jnp.where(ok, Status.OK, Status.LEFT_ENVELOPE).astype(jnp.int32)
+
+
+def flight_path_at(params: Params, state: State, wind: Wind | None = None, t=0.0) -> FlightPath:
+    """The :class:`~jaxflight.FlightPath` of one state at time ``t`` (s) (the names and units the
+    rigid body's :func:`jaxflight.f16.flight_path_at` gives)."""
+    wind = check_wind(wind)
+    check_inputs(params, state)
+    air = _air(params, state, wind, _time(t, state))
+    return FlightPath(
+        V=state.V, gamma=state.gamma, psi=state.psi, x=state.x, y=state.y, h=state.h,
+        alpha=state.alpha, beta=state.beta, phi=state.phi,
+        thrust=_engine.thrust(params.engine, state.power, state.h, air.mach),  # the state's, not the command's
+        airspeed=air.airspeed, alpha_eff=air.alpha, beta_eff=air.beta,
+    )  # fmt: skip

@@ -24,6 +24,7 @@ from jaxflight._pytree import pytree_dataclass, static
 from jaxflight._tables import Axis, Table2D, stack
 from jaxflight._validate import concrete
 from jaxflight.engine import EngineParams
+from jaxflight.frames import WindToBody
 
 TAU_NAMES = ("tau_alpha", "tau_beta", "tau_phi")
 MAX_CL_Q = 100.0
@@ -165,11 +166,24 @@ def body_to_wind_coefficients(cx, cy, cz, alpha, beta):
     """C_L, C_D, C_C from body-axis C_X, C_Y, C_Z at (alpha, beta) (rad): the
     paper's Eqs. (36)-(38), i.e. the body-axis force rotated into wind axes
     with lift, drag and side force counted along -z, -x and -y."""
-    ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
-    cl = cx * sa - cz * ca
-    cd = -cx * ca * cb - cy * sb - cz * sa * cb
-    cc = cx * ca * sb - cy * cb + cz * sa * sb
-    return cl, cd, cc
+    e1 = WindToBody(np.sin(alpha), np.cos(alpha), np.sin(beta), np.cos(beta))
+    x, y, z = e1.body_to_wind(cx, cy, cz)
+    return -z, -x, -y
+
+
+def paper_time_constants() -> dict[str, float]:
+    """The paper's time constants (s) of the alpha, beta and bank lags, ``{"alpha", "beta", "phi"}``
+    (Table 1's source; ``jaxflight/data/paper_table1.json``)."""
+    tau = _table1()["time_constants_s"]
+    return {name: float(tau[f"tau_{name}"]) for name in ("alpha", "beta", "phi")}
+
+
+def paper_step_commands() -> dict[str, float]:
+    """The commands of the paper's step responses (Figs. 6-10), SI: ``alpha``, ``phi``, ``beta``
+    (rad), ``speed`` (m/s), ``thrust`` (N) (``jaxflight/data/paper_table1.json``)."""
+    steps = _table1()["step_commands"]
+    return {"alpha": steps["alpha_rad"], "phi": steps["phi_rad"], "beta": steps["beta_rad"], "speed": steps["speed_m_s"],
+            "thrust": steps["thrust_n"]}  # fmt: skip
 
 
 def paper_table1() -> dict[str, np.ndarray]:

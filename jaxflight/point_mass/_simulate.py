@@ -9,8 +9,17 @@ import jax.numpy as jnp
 
 from jaxflight import integrate
 from jaxflight._validate import schedule_inputs
-from jaxflight.flight_path import FlightPath, along_trajectory
-from jaxflight.point_mass._model import Command, Params, State, _check, _derivatives, check_lags_stable, envelope_status
+from jaxflight.flight_path import along_trajectory
+from jaxflight.point_mass._model import (
+    Command,
+    Params,
+    State,
+    check_inputs,
+    check_lags_stable,
+    envelope_status,
+    flight_path_at,
+    vector_field,
+)
 from jaxflight.wind import Wind, check_wind
 
 CommandSchedule = Command | Callable[[jnp.ndarray, State], Command]
@@ -55,40 +64,29 @@ def simulate(
     wind = check_wind(wind)
     if not isinstance(initial, State):
         raise TypeError(f"initial must be jaxflight.point_mass.State, got {type(initial).__name__}")
+    check_inputs(params, initial)
     dtype = jnp.result_type(initial.V)
-    _check(params, initial, Command(*(jnp.zeros((), dtype),) * 4))
     schedule, command_fn, n = schedule_inputs(
-        commands, Command, "commands", initial, dtype, duration, n_steps, dt, lambda out: _check(params, initial, out)
+        commands, Command, "commands", initial, dtype, duration, n_steps, dt, lambda out: check_inputs(params, initial, out)
     )
     check_lags_stable(params, float(dt))
     return _rollout(params, initial, schedule, wind, command_fn, n, float(dt), save_every, checkpoint, check_envelope)
 
 
-_rollout = integrate.compiled_rollout(_derivatives, envelope_status)
+_rollout = integrate.compiled_rollout(vector_field, envelope_status)
+_flight_path_at = jax.jit(flight_path_at)
 
 
 def flight_path(params: Params, trajectory: integrate.Trajectory, wind: Wind | None = None) -> integrate.Trajectory:
     """A point-mass trajectory as :class:`~jaxflight.FlightPath` (the names and
-    units the rigid body's :func:`jaxflight.f16.flight_path` gives).
+    units the rigid body's :func:`jaxflight.f16.flight_path` gives; :func:`flight_path_at` at
+    each saved time).
 
     ``wind`` must be the one the trajectory was flown in (it sets airspeed,
     alpha_eff, beta_eff and, through Mach, the thrust). Works on one
     trajectory; ``vmap`` it over a batch.
     """
     return along_trajectory(params, trajectory, wind, State, "point_mass", _flight_path_at)
-
-
-@jax.jit
-def _flight_path_at(params, state, t, wind):
-    """The FlightPath of one state at time t (s)."""
-    # thrust depends on the state only (power, altitude, Mach), not the command
-    zero = jnp.zeros_like(state.V)
-    _, (_, air, thrust) = _derivatives(params, state, Command(zero, zero, zero, zero), wind, t)
-    return FlightPath(
-        V=state.V, gamma=state.gamma, psi=state.psi, x=state.x, y=state.y, h=state.h,
-        alpha=state.alpha, beta=state.beta, phi=state.phi, thrust=thrust,
-        airspeed=air.airspeed, alpha_eff=air.alpha_eff, beta_eff=air.beta_eff,
-    )  # fmt: skip
 
 
 def fly(

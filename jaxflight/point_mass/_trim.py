@@ -30,10 +30,11 @@ import jax.numpy as jnp
 from jaxflight import atmosphere as _atmosphere
 from jaxflight import engine as _engine
 from jaxflight._pytree import pytree_dataclass
-from jaxflight._solve import default_tol, solve_trim
-from jaxflight._validate import check_range, concrete
-from jaxflight.flight_path import body_to_wind, ned_to_wind_axes, path_angles
-from jaxflight.point_mass._model import MIN_AIRSPEED, Command, Params, State, _derivatives
+from jaxflight._solve import solve_trim, trim_condition
+from jaxflight._validate import check_range
+from jaxflight.air import wind_at
+from jaxflight.frames import Euler321, WindToBody, path_angles
+from jaxflight.point_mass._model import Command, Params, State, _aux, _rates
 from jaxflight.status import Status
 from jaxflight.wind import Wind, check_wind
 
@@ -47,11 +48,13 @@ RESIDUALS = ("V_dot", "gamma_dot", "turn_rate_error")
 class TrimResult:
     """A trimmed flight condition.
 
+    The same fields as :class:`jaxflight.f16.TrimResult`.
+
     Attributes:
         state: the trimmed :class:`State` (in a wind: inertial, see the module
             notes).
-        command: the :class:`Command` holding it (alpha, beta, phi rad;
-            thrust N).
+        inputs: the :class:`Command` holding it (alpha, beta, phi rad;
+            thrust N); also as ``command``.
         residual: (3,) V' (m/s^2), gamma' (rad/s) and the turn-rate error
             (rad/s; 0 when the bank angle was given), relative to the air.
         turn_rate: rate of turn relative to the air (rad/s, positive right).
@@ -62,11 +65,16 @@ class TrimResult:
     """
 
     state: State
-    command: Command
+    inputs: Command
     residual: jnp.ndarray
     turn_rate: jnp.ndarray
     status: jnp.ndarray
     iterations: jnp.ndarray
+
+    @property
+    def command(self) -> Command:
+        """The trim command, :attr:`inputs` (the name this model's inputs have)."""
+        return self.inputs
 
 
 def _air_state(params: Params, z, condition, bank_given: bool):
@@ -83,8 +91,8 @@ def _air_state(params: Params, z, condition, bank_given: bool):
     return state, Command(alpha=alpha, beta=sideslip, phi=phi, thrust=thrust)
 
 
-def _rates(params, state, command):
-    d = _derivatives(params, state, command, Wind.calm(), jnp.zeros_like(state.V))[0]
+def _path_rates(params, state, command):
+    d = _rates(params, state, command, _aux(params, state, command.alpha, Wind.calm(), jnp.zeros_like(state.V)))
     return d.V, d.gamma, d.psi
 
 
@@ -106,19 +114,19 @@ def trim(
     params: Params,
     airspeed,
     altitude,
-    gamma=0.0,
     *,
-    bank=None,
-    sideslip=0.0,
+    gamma=0.0,
     turn_rate=None,
     heading=0.0,
     wind: Wind | None = None,
+    bank=None,
+    sideslip=0.0,
     tol: float | None = None,
     max_iter: int = 50,
 ) -> TrimResult:
     """Trim the point-mass model for steady flight relative to the air.
 
-    Two kinds of trim:
+    The keywords of :func:`jaxflight.f16.trim`, and ``bank`` and ``sideslip``. Two kinds of trim:
 
     * ``bank=None`` (default): the bank angle is solved for the given
       ``turn_rate`` (default 0: steady straight flight; with the paper's
@@ -133,19 +141,19 @@ def trim(
         airspeed: speed relative to the air (m/s).
         altitude: altitude (m).
         gamma: flight-path angle relative to the air (rad), positive climbing.
-        bank: bank angle (rad), positive right wing down; or None.
-        sideslip: sideslip angle (rad), held (default 0).
         turn_rate: rate of turn (rad/s) when ``bank`` is None; default 0.
         heading: course relative to the air (rad) at t = 0.
         wind: an optional :class:`~jaxflight.Wind` (constant winds: see the
             module notes); it is evaluated at t = 0 at the aircraft.
+        bank: bank angle (rad), positive right wing down; or None.
+        sideslip: sideslip angle (rad), held (default 0).
         tol: tolerance on the largest residual component (default 1e-10 in
             float64, 1e-4 in float32).
         max_iter: Newton iteration limit.
 
     Concrete arguments outside the envelope (airspeed below 30 m/s or above
     Mach 1, altitude outside 0-15,240 m, |gamma| above 60 deg, |bank| above
-    80 deg, |turn rate| above 0.5 rad/s) raise ``ValueError``. Under
+    80 deg, |turn rate| above 0.5 rad/s, |heading| above 10 rad) raise ``ValueError``. Under
     ``jit``/``vmap`` they are not checked; the status reports a failed trim.
     """
     if not isinstance(params, Params):
@@ -155,28 +163,16 @@ def trim(
     if bank is not None and turn_rate is not None:
         raise ValueError("give either bank (the turn rate follows) or turn_rate (the bank is solved for), not both")
     bank_given = bank is not None
-    top = min(params.engine.idle.row_axis.upper, _atmosphere.upper_limit(params.atmosphere))
-    check_range("airspeed", airspeed, MIN_AIRSPEED, 1e4, "m/s")
-    check_range("altitude", altitude, 0.0, top, "m", " (the thrust tables end at 15,240 m)")
-    check_range("gamma", gamma, -math.radians(60), math.radians(60), "rad")
     if bank_given:
         check_range("bank", bank, -math.radians(80), math.radians(80), "rad")
     b_axis = params.cl.col_axis
     check_range("sideslip", sideslip, b_axis.lower, b_axis.upper, "rad", " (the range of the aerodynamic tables)")
-    check_range("turn_rate", 0.0 if turn_rate is None else turn_rate, -0.5, 0.5, "rad/s")
-    check_range("heading", heading, -10.0, 10.0, "rad")
-    dtype = jnp.result_type(params.mass)
-    values = (airspeed, altitude, gamma, sideslip, 0.0 if bank is None else bank, heading, 0.0 if turn_rate is None else turn_rate)
-    condition = tuple(jnp.asarray(v, dtype) for v in values)
-    for name, v in zip(("airspeed", "altitude", "gamma", "sideslip", "bank", "heading", "turn_rate"), condition):
-        if v.shape != ():
-            raise ValueError(f"{name} must be a scalar for one trim, got shape {v.shape}; batch trims with jax.vmap")
-    mach = concrete(condition[0] / _atmosphere.evaluate(params.atmosphere, condition[1]).speed_of_sound)
-    if mach is not None and mach > MAX_TRIM_MACH:
-        raise ValueError(f"airspeed {float(condition[0]):g} m/s is Mach {float(mach):.3f}; the thrust tables end at Mach {MAX_TRIM_MACH}")
-    tol = default_tol(dtype) if tol is None else float(tol)
-    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
-        raise ValueError(f"max_iter must be a positive int, got {max_iter!r}")
+    c, tol = trim_condition(
+        params, MAX_TRIM_MACH, tol, max_iter, airspeed=airspeed, altitude=altitude, gamma=gamma,
+        turn_rate=0.0 if turn_rate is None else turn_rate, heading=heading, sideslip=sideslip,
+        bank=0.0 if bank is None else bank,
+    )  # fmt: skip
+    condition = tuple(c[k] for k in ("airspeed", "altitude", "gamma", "sideslip", "bank", "heading", "turn_rate"))
     return _solve(params, condition, wind, bank_given, tol, max_iter)
 
 
@@ -186,23 +182,24 @@ def _solve(params, condition, wind, bank_given, tol, max_iter) -> TrimResult:
 
     def f(z):
         state, command = _air_state(params, z, condition, bank_given)
-        v_dot, gamma_dot, psi_dot = _rates(params, state, command)
+        v_dot, gamma_dot, psi_dot = _path_rates(params, state, command)
         return jnp.stack([v_dot, gamma_dot] + ([] if bank_given else [psi_dot - turn_rate]))
 
     z, iterations, converged = solve_trim(f, _initial_guess(params, condition, bank_given), tol, max_iter)
     air_state, command = _air_state(params, z, condition, bank_given)
-    v_dot, gamma_dot, psi_dot = _rates(params, air_state, command)
+    v_dot, gamma_dot, psi_dot = _path_rates(params, air_state, command)
     residual = jnp.stack([v_dot, gamma_dot, psi_dot - turn_rate if not bank_given else jnp.zeros_like(psi_dot)])
 
     # inertial state: velocity = air velocity + wind; angles re-measured against it
     s = air_state
-    ned_to_body = body_to_wind(s.alpha, s.beta).T @ ned_to_wind_axes(s.psi, s.gamma, s.phi)
-    air_velocity = s.V * ned_to_wind_axes(s.psi, s.gamma, s.phi)[0]
-    position = jnp.stack([s.x, s.y, -s.h])
-    velocity = air_velocity + jnp.asarray(wind(jnp.zeros_like(s.V), position), s.V.dtype)
-    speed, gamma, psi, alpha, beta, phi = path_angles(ned_to_body, velocity)
-    state = s.replace(V=speed, gamma=gamma, psi=psi, alpha=alpha, beta=beta, phi=phi)
-    command = command.replace(alpha=alpha, beta=beta, phi=phi)
+    wind_axes, body = Euler321.of(s.phi, s.gamma, s.psi), WindToBody.of(s.alpha, s.beta)
+    zero = jnp.zeros_like(s.V)
+    air_velocity = wind_axes.to_ned(s.V, zero, zero)
+    velocity = tuple(a + w for a, w in zip(air_velocity, wind_at(wind, zero, s)))
+    path = path_angles(body.wind_to_body(*wind_axes.to_frame(*velocity)), lambda *v: wind_axes.to_ned(*body.body_to_wind(*v)))
+    speed = path.speed
+    state = s.replace(V=speed, gamma=path.gamma, psi=path.psi, alpha=path.alpha, beta=path.beta, phi=path.phi)
+    command = command.replace(alpha=path.alpha, beta=path.beta, phi=path.phi)
 
     a_axis = params.cl.row_axis
     within = (s.power >= 0.0) & (s.power <= 100.0) & (s.alpha >= a_axis.lower) & (s.alpha <= a_axis.upper)
@@ -210,4 +207,4 @@ def _solve(params, condition, wind, bank_given, tol, max_iter) -> TrimResult:
     status = jnp.where(
         ~finite, Status.NONFINITE, jnp.where(~converged, Status.NOT_CONVERGED, jnp.where(within, Status.OK, Status.CONTROL_LIMIT))
     ).astype(jnp.int32)
-    return TrimResult(state=state, command=command, residual=residual, turn_rate=psi_dot, status=status, iterations=iterations)
+    return TrimResult(state=state, inputs=command, residual=residual, turn_rate=psi_dot, status=status, iterations=iterations)

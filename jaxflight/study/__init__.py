@@ -5,9 +5,25 @@
 ``report.md``.
 """
 
-from jaxflight.study._experiments import EXPERIMENTS, MANEUVERS, STEPS, crab_sideslip, rk4_stable, run, stability_limit
+from jaxflight.study._experiments import (
+    AIRSPEED,
+    ALTITUDE,
+    EXPERIMENTS,
+    MANEUVERS,
+    STEPS,
+    Setup,
+    check_dt,
+    crab_sideslip,
+    rk4_stable,
+    run,
+    run_maneuvers,
+    same_program,
+    setup,
+    stability_limit,
+)
 from jaxflight.study._metrics import path_differences, step_metrics
 from jaxflight.study._reproduce import compute_metrics, reproduce
 
-__all__ = ["EXPERIMENTS", "MANEUVERS", "STEPS", "compute_metrics", "crab_sideslip", "path_differences", "reproduce",
-           "rk4_stable", "run", "stability_limit", "step_metrics"]  # fmt: skip
+__all__ = ["AIRSPEED", "ALTITUDE", "EXPERIMENTS", "MANEUVERS", "STEPS", "Setup", "check_dt", "compute_metrics",
+           "crab_sideslip", "path_differences", "reproduce", "rk4_stable", "run", "run_maneuvers", "same_program",
+           "setup", "stability_limit", "step_metrics"]  # fmt: skip

@@ -26,10 +26,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxflight import engine, f16
+from jaxflight import autopilot, f16, integrate
 from jaxflight.integrate import rk4_stable
 from jaxflight import point_mass as pm
-from jaxflight.f16._trim import turned_into_wind
 from jaxflight.wind import Wind
 from jaxflight.autopilot import (
     Gains,
@@ -132,32 +131,9 @@ class Setup:
 
 
 def stability_limit(s: "Setup") -> tuple[float, complex]:
-    """The largest RK4 step (s) stable for both closed loops linearised at
-    trim (Jacobian by ``jax.jacfwd``), and the fastest eigenvalue (1/s)."""
-    from jax.flatten_util import ravel_pytree
-
-    from jaxflight.autopilot import _closed_loop as cl
-
-    sched = jax.tree.map(lambda a: a[0], schedule(1.0, 0.01, alpha=s.rb_alpha, speed=AIRSPEED))
-    sched = jax.tree.map(lambda a: jnp.asarray(a, jnp.float64), sched)
-    gains = s.gains.astype(jnp.float64)
-    eigs = []
-    for loop, x, params in (
-        (cl._rigid_body_loop, s.rb_trim.state, f16.default_params()),
-        (cl._point_mass_loop, s.pm_trim.state, _float64(s.pm_params)),
-    ):
-        x = jax.tree.map(lambda a: jnp.asarray(a, jnp.float64), x)
-        start = cl.ClosedLoopState(x, cl.zero_autopilot_state(jnp.float64))
-        flat, unravel = ravel_pytree(start)
-        field = lambda v: ravel_pytree(loop(params, gains, unravel(v), sched, Wind.calm(), 0.0)[0])[0]  # noqa: E731, B023
-        eigs.append(np.linalg.eigvals(np.asarray(jax.jit(jax.jacfwd(field))(flat))))
-    eigs = np.concatenate(eigs)
-    fastest = complex(eigs[np.argmax(np.abs(eigs))])
-    lo, hi = 0.0, 1.0
-    for _ in range(40):  # bisection on the (connected, for these modes) stable interval
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if rk4_stable(eigs, mid) else (lo, mid)
-    return lo, fastest
+    """:func:`jaxflight.autopilot.stability_limit` of the setup's closed loops at their trims: the
+    largest RK4 step (s) stable for both, and the fastest eigenvalue (1/s)."""
+    return autopilot.stability_limit(s.gains, (f16.default_params(), s.rb_trim.state), (s.pm_params, s.pm_trim.state))
 
 
 def check_dt_stable(dt: float, s: "Setup | None" = None) -> None:
@@ -252,27 +228,20 @@ def _numpy(tree):
 
 def run_engine(s: Setup) -> dict:
     """Fig. 2: the F100's power lag after a throttle step, at 3000 m and 200 m/s."""
-    from jaxflight import atmosphere
+    from jaxflight import atmosphere, engine
 
     n = round(15.0 / s.dt)
     t = np.arange(n + 1) * s.dt
     throttle = np.where(t[:-1] >= STEP_TIME - 1e-9, 1.0, float(s.rb_trim.controls.throttle))
     mach = AIRSPEED / float(atmosphere.evaluate(s.rb_params.atmosphere, jnp.asarray(ALTITUDE, s.dtype)).speed_of_sound)
 
-    def step(power, u):
-        def f(p):
-            return engine.power_rate(p, engine.commanded_power(u))
+    def field(_t, power, u):
+        return engine.power_rate(power, engine.commanded_power(u))
 
-        k1 = f(power)
-        k2 = f(power + 0.5 * s.dt * k1)
-        k3 = f(power + 0.5 * s.dt * k2)
-        k4 = f(power + s.dt * k3)
-        nxt = power + s.dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        return nxt, nxt
-
-    p0 = s.rb_trim.state.power
-    _, powers = jax.lax.scan(step, p0, jnp.asarray(throttle, s.dtype))
-    power = np.concatenate([[float(p0)], np.asarray(powers)])
+    traj = jax.jit(integrate.rollout, static_argnames=("vector_field", "dt", "n_steps"))(
+        field, s.rb_trim.state.power, jnp.asarray(throttle, s.dtype), dt=s.dt, n_steps=n
+    )
+    power = np.asarray(traj.state)
     command = np.asarray(engine.commanded_power(jnp.asarray(np.append(throttle, throttle[-1]), s.dtype)))
     thrust = np.asarray(engine.thrust(s.rb_params.engine, jnp.asarray(power, s.dtype), jnp.asarray(ALTITUDE, s.dtype), jnp.asarray(mach, s.dtype)))
     return {"time": t, "throttle": np.append(throttle, throttle[-1]), "power_command": command, "power": power,
@@ -289,14 +258,14 @@ def _step_channels(s: Setup, name: str, model: str) -> dict:
         c = s.pm_trim.command
         base = dict(alpha=float(c.alpha), beta=0.0, phi=float(c.phi), speed=AIRSPEED, thrust=float(c.thrust))
     ch = dict(base)
-    target = {"alpha": 0.0873, "phi": 1.0472, "beta": 0.1309, "speed": 220.0, "thrust": 40000.0}[name]
-    ch[name] = [(0.0, base[name]), (STEP_TIME, target)]
+    ch[name] = [(0.0, base[name]), (STEP_TIME, STEP_TARGETS[name])]
     if name == "thrust":
         ch["speed_hold"] = 0.0
     return ch
 
 
-STEP_TARGETS = {"alpha": 0.0873, "phi": 1.0472, "beta": 0.1309, "speed": 220.0, "thrust": 40000.0}
+STEP_TARGETS = pm.paper_step_commands()
+"""The commands of the paper's step responses (rad, rad, rad, m/s, N)."""
 STEP_RESPONSE = {"alpha": "alpha", "phi": "phi", "beta": "beta", "speed": "V", "thrust": "thrust"}
 """The FlightPath field that answers each step."""
 
@@ -373,7 +342,8 @@ def _maneuver_inputs(s: Setup, name: str, commands: dict | None = None):
         # the setup's own params (calibrate.validate flies params of its own)
         pm_x = pm.trim(_float64(s.pm_params), AIRSPEED, ALTITUDE, heading=heading, wind=Wind.constant(*wind)).state
         pm_x = jax.tree.map(lambda a: jnp.asarray(a, s.dtype), pm_x)
-        rb_x = turned_into_wind(s.rb_trim.state, heading, wind)
+        rb_x = jax.tree.map(lambda a: jnp.asarray(a, s.dtype),
+                            f16.trim(f16.default_params(), AIRSPEED, ALTITUDE, heading=heading, wind=Wind.constant(*wind)).state)  # fmt: skip
         # the altitude loop's integrator starts at each model's trim alpha
         pm_ap = pm_ap.replace(altitude_int=jnp.asarray(float(s.pm_trim.command.alpha) / float(gains.k_h_i), s.dtype),
                               heading_int=jnp.asarray(float(s.pm_trim.command.phi) / float(gains.k_psi_i), s.dtype))  # fmt: skip

@@ -53,8 +53,6 @@ from jaxflight.autopilot import (
     rigid_body_autopilot_state,
     zero_autopilot_state,
 )
-from jaxflight.autopilot._closed_loop import _rigid_body_angles
-from jaxflight.f16._trim import turned_into_wind
 from jaxflight.sweep import _point_mass
 from jaxflight.sweep._config import Field, Locator, check_keys
 from jaxflight.sweep._tasks import Flight, Sample, Timing, as_dtype, register_task
@@ -205,7 +203,7 @@ def fly_point_mass_task(settings: tuple, sample: Sample, timing: Timing) -> Flig
     """Trim the point-mass model, then fly it under the speed law and outer loops (one aircraft)."""
     params, gains = _point_mass.sample_params(sample, timing.dtype), _gains(timing.dtype)
     airspeed, altitude, gamma, heading = _initial(sample)
-    trim = pm.trim(params, airspeed, altitude, gamma, heading=heading, wind=sample.mean_wind)
+    trim = pm.trim(params, airspeed, altitude, gamma=gamma, heading=heading, wind=sample.mean_wind)
     c = trim.command
     values = dict(alpha=c.alpha, beta=c.beta, phi=c.phi, speed=trim.state.V, thrust=c.thrust, altitude=altitude)
     ap = _autopilot_start(gains, zero_autopilot_state(as_dtype(timing)), settings, c.phi)
@@ -218,12 +216,10 @@ def fly_point_mass_task(settings: tuple, sample: Sample, timing: Timing) -> Flig
 
 
 def _rigid_body_initial(params, sample: Sample, airspeed, altitude, gamma, heading):
-    """The calm-air straight-flight trim turned to ``heading`` (rad), its inertial
-    velocity the air velocity plus the mean wind at the start."""
-    trim = f16.trim(params, airspeed, altitude, gamma)
-    position = jnp.stack([jnp.zeros_like(altitude), jnp.zeros_like(altitude), -altitude])
-    wind = jnp.asarray(sample.mean_wind(jnp.zeros_like(altitude), position), trim.state.u.dtype)
-    return trim, turned_into_wind(trim.state, heading, tuple(wind))
+    """The straight-flight trim at ``heading`` (rad) in the mean wind at the start (its inertial
+    velocity the air velocity plus that wind)."""
+    trim = f16.trim(params, airspeed, altitude, gamma=gamma, heading=heading, wind=sample.mean_wind)
+    return trim, trim.state
 
 
 def fly_rigid_body_task(settings: tuple, sample: Sample, timing: Timing) -> Flight:
@@ -233,7 +229,8 @@ def fly_rigid_body_task(settings: tuple, sample: Sample, timing: Timing) -> Flig
     params = params.replace(**{name: x[f"params_{name}"] for name in RIGID_BODY_PARAMS if f"params_{name}" in x})
     airspeed, altitude, gamma, heading = _initial(sample)
     trim, initial = _rigid_body_initial(params, sample, airspeed, altitude, gamma, heading)
-    speed, _, _, alpha, beta, phi = _rigid_body_angles(initial)
+    path = f16.flight_path_at(params, initial)
+    speed, alpha, beta, phi = path.V, path.alpha, path.beta, path.phi
     thrust = f16.outputs(params, trim.state, trim.controls).thrust
     values = dict(alpha=alpha, beta=beta, phi=phi, speed=speed, thrust=thrust, altitude=altitude)
     ap = _autopilot_start(gains, rigid_body_autopilot_state(gains, trim.controls, phi), settings, phi)

@@ -164,7 +164,7 @@ def fly(settings: tuple, sample: Sample, timing: Timing) -> Flight:
     params = sample_params(sample, timing.dtype)
     airspeed, altitude, gamma = x["initial_airspeed"], x["initial_altitude"], x["initial_gamma"]
     trim = pm.trim(
-        params, airspeed, altitude, gamma, bank=x.get("initial_bank"), heading=initial_heading(sample, airspeed, altitude, gamma),
+        params, airspeed, altitude, gamma=gamma, bank=x.get("initial_bank"), heading=initial_heading(sample, airspeed, altitude, gamma),
         wind=sample.mean_wind,
     )  # fmt: skip
     grid = jnp.asarray(times, dtype)

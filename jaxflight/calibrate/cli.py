@@ -13,7 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-PAPER_TAU_S = {"alpha": 0.4, "beta": 0.4, "phi": 0.45}
+from jaxflight.point_mass import paper_time_constants
+
+PAPER_TAU_S = paper_time_constants()
 PAPER_CONDITION = (3000.0, 200.0)
 
 
@@ -67,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     from jaxflight import __version__
     from jaxflight.calibrate import _fit
     from jaxflight.calibrate._calibrate import calibrate_condition, check_checkpoint
-    from jaxflight.point_mass._file import condition_record, save_calibration
+    from jaxflight.point_mass import condition_record, save_calibration
 
     out = Path(args.out)
     if not out.parent.is_dir():
