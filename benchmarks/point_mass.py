@@ -34,7 +34,6 @@ import argparse
 import json
 import os
 import platform
-import re
 import sys
 import time
 from pathlib import Path
@@ -52,6 +51,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 
 from jaxflight import f16  # noqa: E402
+from jaxflight.integrate import loop_kernels  # noqa: E402
 from jaxflight import point_mass as pm  # noqa: E402
 
 from rollout import _best_time, _memory  # noqa: E402
@@ -84,28 +84,6 @@ def _compiled_rollout(model, dtype, batch, n_steps, check_envelope=True):
     start = time.perf_counter()
     compiled = jax.jit(jax.vmap(run)).lower(states).compile()
     return compiled, states, time.perf_counter() - start
-
-
-_NOT_KERNELS = {"parameter", "get-tuple-element", "tuple", "constant", "bitcast"}
-
-
-def loop_kernels(compiled, n_steps: int) -> dict | None:
-    """The XLA kernels of one RK4 step: the instructions of the rollout's loop body
-    (``compiled.as_text()``, the while loop whose known trip count is ``n_steps``) other
-    than parameters, tuples, constants and bitcasts, i.e. the fusions, matrix products
-    and the like that the CPU runtime launches one after another, each a pass over the
-    batch. None if the program has no such single loop."""
-    text = compiled.as_text()
-    bodies = re.findall(r"while\(.*?body=(%[\w.\-]+).*?\"known_trip_count\":\{\"n\":\"(\d+)\"\}", text)
-    names = [name for name, n in bodies if int(n) == n_steps]
-    if len(names) != 1:
-        return None
-    block = re.search(re.escape(names[0]) + r" \(.*?\n\}", text, re.S)
-    if block is None:
-        return None
-    ops = re.findall(r"^\s+%\S+ = .*? ([a-z][\w\-]*)\(", block.group(0), re.M)
-    kernels = [op for op in ops if op not in _NOT_KERNELS]
-    return {"kernels_per_step": len(kernels), "fusions_per_step": kernels.count("fusion")}
 
 
 def rigid_body_steps(n_steps: int) -> int:

@@ -31,7 +31,9 @@ class AirData:
         dynamic_pressure: 0.5 rho airspeed^2 (Pa).
         density: air density (kg/m^3).
         wind_body: (3,) wind in body axes (m/s).
-        velocity_body: (3,) velocity relative to the air in body axes (m/s).
+        velocity_body: (u, v, w), the velocity relative to the air in body axes (m/s): three
+            arrays, not stacked (a stack's slices are new values to XLA, and what is computed
+            from them again is not shared with what air_data computed from the components).
     """
 
     airspeed: jnp.ndarray
@@ -41,7 +43,7 @@ class AirData:
     dynamic_pressure: jnp.ndarray
     density: jnp.ndarray
     wind_body: jnp.ndarray
-    velocity_body: jnp.ndarray
+    velocity_body: tuple
 
 
 def position_ned(state: Any) -> jnp.ndarray:
@@ -72,5 +74,5 @@ def air_data(atmosphere_model: str, velocity_body, wind_body, altitude) -> AirDa
     )
     return AirData(
         airspeed=airspeed, alpha=alpha, beta=beta, mach=mach, dynamic_pressure=qbar, density=rho,
-        wind_body=jnp.stack(list(wind_body)), velocity_body=jnp.stack([ua, va, wa]),
+        wind_body=jnp.stack(list(wind_body)), velocity_body=(ua, va, wa),
     )  # fmt: skip

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import functools
 import math
+import re
 from typing import Any, Callable
 
 import jax
@@ -102,6 +103,21 @@ def field_step(field: Callable[[Any, jnp.ndarray], tuple[Any, Any]], y: Any, dt,
     state's dtype."""
     dtype = jnp.result_type(*jax.tree.leaves(y))
     return rk4_step(lambda tt, yy: field(yy, tt)[0], jnp.asarray(t, dtype), y, jnp.asarray(dt, dtype))
+
+
+def model_step(vector_field: Callable, check: Callable) -> Callable:
+    """The RK4 ``step(params, state, inputs, dt, wind=None, t=0.0) -> state`` of a model whose
+    ``vector_field(params, state, inputs, wind, t)`` returns ``(dstate, aux)``: one step of ``dt``
+    (s; may be traced) from time ``t`` (s), the inputs held over the step; ``check(params, state,
+    inputs)`` refuses bad input at the call. Pure: ``jit``, ``vmap``, ``grad``, ``lax.scan``."""
+    from jaxflight.wind import check_wind
+
+    def step(params, state, inputs, dt, wind=None, t=0.0):
+        wind = check_wind(wind)
+        check(params, state, inputs)
+        return field_step(lambda y, tt: vector_field(params, y, inputs, wind, tt), state, dt, t)
+
+    return step
 
 
 def finite_status(y: Any) -> jnp.ndarray:
@@ -253,12 +269,15 @@ def compiled_rollout(derivatives: Callable, envelope: Callable) -> Callable:
         ``run(params, initial, schedule, wind, input_fn, n_steps, dt,
         save_every, checkpoint, check_envelope)`` with either per-step
         ``schedule`` arrays or a feedback ``input_fn`` (the other None);
-        ``input_fn``, ``n_steps``, ``save_every``, ``checkpoint`` and ``check_envelope``
-        are static (compiled once per setting), ``dt`` is traced (one program for every step).
+        ``n_steps``, ``save_every``, ``checkpoint`` and ``check_envelope`` are static
+        (compiled once per setting), ``dt`` is traced (one program for every step). A
+        feedback function is compiled once per function object, or, given as a
+        ``jax.tree_util.Partial(fn, *arrays)``, once per ``fn``: its arrays are traced, so
+        controllers that differ only in their gains share one program.
     """
 
-    @functools.partial(jax.jit, static_argnums=(4, 5, 7, 8, 9))
-    def run(params, initial, schedule, wind, input_fn, n_steps, dt, save_every, checkpoint, check_envelope):
+    @functools.partial(jax.jit, static_argnums=(5, 7, 8, 9))
+    def compiled(params, initial, schedule, wind, input_fn, n_steps, dt, save_every, checkpoint, check_envelope):
         def field(t, y, u):
             return derivatives(params, y, u, wind, t)[0]
 
@@ -270,4 +289,33 @@ def compiled_rollout(derivatives: Callable, envelope: Callable) -> Callable:
             check=check if check_envelope else None, save_every=save_every, checkpoint=checkpoint,
         )  # fmt: skip
 
+    def run(params, initial, schedule, wind, input_fn, n_steps, dt, save_every, checkpoint, check_envelope):
+        if input_fn is not None and not isinstance(input_fn, jax.tree_util.Partial):
+            input_fn = jax.tree_util.Partial(input_fn)  # a PyTree without leaves: compiled per function object
+        return compiled(params, initial, schedule, wind, input_fn, n_steps, dt, save_every, checkpoint, check_envelope)
+
+    run.compiled = compiled  # the jitted program (its cache tells how many have been compiled)
     return run
+
+
+_NOT_KERNELS = {"parameter", "get-tuple-element", "tuple", "constant", "bitcast"}
+
+
+def loop_kernels(compiled, n_steps: int) -> dict | None:
+    """The XLA kernels of one step of a compiled rollout (a diagnostic for performance work):
+    the instructions of the loop body (``compiled.as_text()``, the while loop whose known trip
+    count is ``n_steps``) other than parameters, tuples, constants and bitcasts, i.e. the
+    fusions, matrix products and the like that the CPU runtime launches one after another,
+    each a pass over the batch. ``{"kernels_per_step", "fusions_per_step"}``, or None if the
+    program has no such single loop."""
+    text = compiled.as_text()
+    bodies = re.findall(r"while\(.*?body=(%[\w.\-]+).*?\"known_trip_count\":\{\"n\":\"(\d+)\"\}", text)
+    names = [name for name, n in bodies if int(n) == n_steps]
+    if len(names) != 1:
+        return None
+    block = re.search(re.escape(names[0]) + r" \(.*?\n\}", text, re.S)
+    if block is None:
+        return None
+    ops = re.findall(r"^\s+%\S+ = .*? ([a-z][\w\-]*)\(", block.group(0), re.M)
+    kernels = [op for op in ops if op not in _NOT_KERNELS]
+    return {"kernels_per_step": len(kernels), "fusions_per_step": kernels.count("fusion")}

@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxflight import Wind, autopilot, f16, frames
+from jaxflight import Wind, autopilot, f16, frames, integrate
 from jaxflight import point_mass as pm
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
@@ -135,6 +135,24 @@ def test_gradient_through_a_users_scan_matches_finite_differences(point):
     assert grad > 0  # more alpha, more lift: it climbs
 
 
+def _pitch_hold(gain, t, state):
+    """A feedback law of the test's own: the elevator against the pitch rate."""
+    del t
+    return f16.Controls(jnp.asarray(0.3), -gain * state.q, jnp.zeros(()), jnp.zeros(()))
+
+
+def test_a_partial_controller_compiles_once_for_every_gain(rigid):
+    params, trim = rigid
+    compiled = f16._simulate._rollout.compiled
+    before = compiled._cache_size()
+    finals = [
+        f16.simulate(params, trim.state, jax.tree_util.Partial(_pitch_hold, jnp.asarray(gain)), n_steps=20).final.q
+        for gain in (0.5, 2.0, 8.0)
+    ]
+    assert compiled._cache_size() == before + 1
+    assert len({float(q) for q in finals}) == 3  # the gains did act
+
+
 # --------------------------------------------------------------------------- bad input
 
 
@@ -190,6 +208,25 @@ def test_barriers_per_step_are_the_stated_number(steps):
     for name, fn, args in steps:
         text = jax.jit(fn).lower(*args).as_text()
         assert text.count("stablehlo.dot_general") == BARRIERS_PER_STEP[name], name
+
+
+# XLA kernels of one RK4 step of the point-mass model in a scanned rollout (XLA's CPU backend with the
+# suite's flags, float64, batch 1): each kernel is a pass over the batch, so their number sets the
+# step's cost at small batch (benchmarks/point_mass.py reports it with XLA's default flags). Measured
+# 162 on jax 0.10.2 (2026-12-18); the budget leaves 5 % for XLA's version-to-version changes.
+KERNEL_BUDGET = 170
+
+
+def test_point_mass_step_compiles_to_its_kernel_budget(point):
+    params, trim = point
+    n = 50
+
+    def run(state):
+        return jax.lax.scan(lambda s, k: (pm.step(params, s, trim.inputs, 0.01, None, k * 0.01), None), state, jnp.arange(n))[0]
+
+    counts = integrate.loop_kernels(jax.jit(run).lower(trim.state).compile(), n)
+    assert counts is not None
+    assert counts["kernels_per_step"] <= KERNEL_BUDGET, counts
 
 
 def test_the_trigonometry_test_catches_a_library_call(steps):

@@ -39,6 +39,7 @@ import optax
 
 from jaxflight import point_mass as pm
 from jaxflight._pytree import pytree_dataclass
+from jaxflight.frames import wrap_angle
 from jaxflight.calibrate._data import DT, TrainingData, check_bank_response
 
 CHANNELS = ("V", "gamma", "psi", "x", "y", "h")
@@ -161,7 +162,7 @@ def _residuals(params: pm.Params, w: Windows, save_every: int):
 
     flown = jax.vmap(one)(w.start, w.commands)
     out = {k: flown[k] - w.target[k] for k in CHANNELS}
-    out["psi"] = jnp.arctan2(jnp.sin(out["psi"]), jnp.cos(out["psi"]))
+    out["psi"] = wrap_angle(out["psi"])
     return out
 
 

@@ -28,7 +28,7 @@ from jaxflight._tables import Table1D
 from jaxflight.air import AirData, air_data as _air_data, wind_at
 from jaxflight.flight_path import FlightPath
 from jaxflight.frames import Euler321, path_angles
-from jaxflight.integrate import field_step
+from jaxflight.integrate import model_step
 from jaxflight.f16._params import (
     AILERON_FULL,
     CZ_BETA_SCALE,
@@ -366,12 +366,10 @@ def derivatives(params: F16Params, state: State, controls: Controls, wind: Wind 
     return vector_field(params, state, controls, wind, t)[0]
 
 
-def step(params: F16Params, state: State, controls: Controls, dt, wind: Wind | None = None, t=0.0) -> State:
-    """One classical RK4 step of ``dt`` (s; may be traced) from ``state`` at time ``t`` (s), the
-    controls held over the step. Pure: put it in your own ``lax.scan``, ``jit``, ``vmap``, ``grad``."""
-    wind = check_wind(wind)
-    check_inputs(params, state, controls)
-    return field_step(lambda y, tt: vector_field(params, y, controls, wind, tt), state, dt, t)
+step = model_step(vector_field, check_inputs)
+step.__doc__ = """``step(params, state, inputs, dt, wind=None, t=0.0) -> State``: one classical RK4 step of
+``dt`` (s; may be traced) from ``state`` at time ``t`` (s), the :class:`Controls` ``inputs`` held
+over the step. Pure: put it in your own ``lax.scan``, ``jit``, ``vmap``, ``grad``."""
 
 
 def air_data(params: F16Params, state: State, wind: Wind | None = None, t=0.0) -> AirData:

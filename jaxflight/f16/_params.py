@@ -2,7 +2,8 @@
 
 Everything is loaded from ``jaxflight/data/f16_stevens_lewis_tables.json`` (the
 published data of Stevens & Lewis, *Aircraft Control and Simulation*,
-Appendix A; aerodynamics from NASA TP-1538) and converted to SI once, here:
+Appendix A; aerodynamics from NASA TP-1538; CL's alpha = 15-25 deg columns as the book
+prints them, not as AeroBench has them) and converted to SI once, here:
 breakpoints in rad and m, forces in N, inertia terms in kg m^2. Table values
 and physical constants are arrays (``grad`` reaches them); breakpoints and
 model choices are static.

@@ -61,7 +61,7 @@ from jaxflight._validate import concrete
 from jaxflight.air import AirData, air_data as _air_data, wind_at
 from jaxflight.flight_path import FlightPath
 from jaxflight.frames import Euler321, WindToBody
-from jaxflight.integrate import RK4_REAL_LIMIT, field_step
+from jaxflight.integrate import RK4_REAL_LIMIT, model_step
 from jaxflight.point_mass._params import Params
 from jaxflight.status import Status
 from jaxflight.wind import Wind, check_wind
@@ -99,6 +99,11 @@ class State:
             the paper's first-order bank lag, which has no such state (held
             constant, of no meaning, where ``Params.tau_phi_rate`` is 0).
             :func:`~jaxflight.point_mass.trim` sets it to match the params.
+            The state's structure follows the params here, on purpose: the
+            paper's model has no bank-rate state, and one held at 0 in every
+            paper-model state would be carried through every user's scan and
+            gradient; params of both kinds share one structure (and compiled
+            programs) with ``tau_phi_rate=0`` (``study.same_program``).
     """
 
     V: jnp.ndarray
@@ -330,7 +335,7 @@ def _aux(params: Params, state: State, alpha_command, wind: Wind, t) -> Aux:
     lift, drag, side = qs * c_l, qs * c_d, qs * c_c  # Eqs. (19)-(21)
     # Eqs. (22)-(25): E2 = E1(alpha_eff, beta_eff)^T maps the air-relative wind axes to body
     # axes; its columns, from the air velocity itself
-    vax, vay, vaz = air.velocity_body[0], air.velocity_body[1], air.velocity_body[2]
+    vax, vay, vaz = air.velocity_body
     horizontal = safe_norm(jnp.stack([vax, vaz]), axis=0)
     inv_airspeed = 1.0 / air.airspeed  # one division: they break XLA's fusions
     col_x = vax * inv_airspeed, vay * inv_airspeed, vaz * inv_airspeed  # x of the air wind axes
@@ -446,12 +451,10 @@ def derivatives(params: Params, state: State, command: Command, wind: Wind | Non
     return vector_field(params, state, command, wind, t)[0]
 
 
-def step(params: Params, state: State, command: Command, dt, wind: Wind | None = None, t=0.0) -> State:
-    """One classical RK4 step of ``dt`` (s; may be traced) from ``state`` at time ``t`` (s), the
-    command held over the step. Pure: put it in your own ``lax.scan``, ``jit``, ``vmap``, ``grad``."""
-    wind = check_wind(wind)
-    check_inputs(params, state, command)
-    return field_step(lambda y, tt: vector_field(params, y, command, wind, tt), state, dt, t)
+step = model_step(vector_field, check_inputs)
+step.__doc__ = """``step(params, state, inputs, dt, wind=None, t=0.0) -> State``: one classical RK4 step of
+``dt`` (s; may be traced) from ``state`` at time ``t`` (s), the :class:`Command` ``inputs`` held
+over the step. Pure: put it in your own ``lax.scan``, ``jit``, ``vmap``, ``grad``."""
 
 
 def outputs(params: Params, state: State, command: Command, wind: Wind | None = None, t=0.0) -> Outputs:

@@ -45,7 +45,9 @@ def simulate(
         initial: the state at t = 0 (e.g. from :func:`~jaxflight.point_mass.trim`).
         commands: a :class:`Command` with scalar fields (held constant), with
             arrays of shape ``(n_steps,)`` (one value per step, held over the
-            step), or a pure function ``(t, state) -> Command`` (feedback).
+            step), or a pure function ``(t, state) -> Command`` (feedback; as a
+            ``jax.tree_util.Partial(fn, *arrays)`` one compiled program serves every
+            value of its arrays, e.g. of a controller's gains).
         duration: length of the rollout (s), a whole number of steps; or
         n_steps: the number of steps (implied by array commands).
         dt: the RK4 step (s); default 0.01.
