@@ -1,24 +1,29 @@
 """jaxflight: differentiable, batched flight simulation in JAX.
 
-Models:
+Models (the same interface in both: vector_field, step, loads and rates,
+envelope_status, flight_path_at, trim, simulate, fly):
     f16: the Stevens & Lewis rigid-body F-16 (6-DOF, NASA TP-1538 data).
     point_mass: the paper's four-control point-mass model with wind.
     FlightPath: the quantities both share (compare them by subtraction).
 
 Closed loop and the paper's study:
     autopilot: the rigid body's autopilots, the shared speed law and outer
-        loops, closed-loop rollouts of both models from one Schedule.
+        loops, the closed-loop vector fields and steps of both models, and
+        their rollouts from one Schedule.
     study: the paper's experiments; ``study.reproduce`` (``jaxflight reproduce``).
 
 Shared pieces:
     Wind: inertial wind fields (constant or any pure function of time and
         position).
     Status: per-sample status codes of rollouts and trims.
+    frames, air, envelope: every rotation between NED, body and wind axes;
+        air data (wind at the aircraft, alpha, beta, Mach, dynamic pressure);
+        the flight envelope both models share.
     atmosphere, engine, integrate: the book's and ISA 1976 atmospheres, the
         F100 engine, the RK4 rollout machinery.
 """
 
-from jaxflight import atmosphere, autopilot, engine, f16, integrate, point_mass, study, units
+from jaxflight import air, atmosphere, autopilot, engine, envelope, f16, frames, integrate, point_mass, study, units
 from jaxflight.flight_path import FlightPath
 from jaxflight.integrate import Trajectory
 from jaxflight.status import Status
@@ -27,6 +32,6 @@ from jaxflight.wind import Wind
 __version__ = "0.1.0"
 
 __all__ = [
-    "FlightPath", "Status", "Trajectory", "Wind", "__version__", "atmosphere", "autopilot", "engine", "f16", "integrate",
-    "point_mass", "study", "units",
+    "FlightPath", "Status", "Trajectory", "Wind", "__version__", "air", "atmosphere", "autopilot", "engine", "envelope",
+    "f16", "frames", "integrate", "point_mass", "study", "units",
 ]  # fmt: skip

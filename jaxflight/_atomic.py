@@ -18,6 +18,15 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)  # read once: setting it to read it would race with files other threads create
 
 
+def make_folder(parent: Path, prefix: str) -> Path:
+    """A new, uniquely named folder in ``parent`` with the usual permissions (0777 less the
+    umask), not the private 0700 of ``tempfile.mkdtemp``: a staging folder that is renamed into
+    place when complete."""
+    folder = Path(tempfile.mkdtemp(prefix=prefix, dir=parent))
+    os.chmod(folder, 0o777 & ~_UMASK)
+    return folder
+
+
 def write_bytes(path: str | Path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically (temporary file, fsync, rename, folder fsync).
 

@@ -61,17 +61,18 @@ def wind_at(wind: Wind, t, state: Any) -> tuple[jnp.ndarray, jnp.ndarray, jnp.nd
 def air_data(atmosphere_model: str, velocity_body, wind_body, altitude) -> AirData:
     """:class:`AirData` from the inertial velocity and the wind (both (u, v, w) body components,
     m/s) at ``altitude`` (m) in the atmosphere ``atmosphere_model``. alpha, beta, Mach, dynamic
-    pressure and density are computed once (one fusion barrier: each feeds many consumers)."""
+    pressure are computed once (one fusion barrier: each feeds many consumers; the density, which
+    the models' steps do not use, stays out of it: a fifth row made the sweep's chunk slower)."""
     ua, va, wa = (c - wc for c, wc in zip(velocity_body, wind_body))
     airspeed = safe_norm(jnp.stack([ua, va, wa]), axis=0)  # Eq. (28)
     atm = _atmosphere.evaluate(atmosphere_model, altitude)
-    alpha, beta, mach, qbar, rho = materialize(
+    alpha, beta, qbar, mach = materialize(
         atan2(wa, ua),  # Eq. (26), corrected
         atan2(va, safe_norm(jnp.stack([ua, wa]), axis=0)),  # Eq. (27): asin(va / airspeed)
-        airspeed / atm.speed_of_sound,
         0.5 * atm.density * airspeed**2,  # Eq. (32), with the airspeed
-        atm.density,
+        airspeed / atm.speed_of_sound,
     )
+    rho = atm.density
     return AirData(
         airspeed=airspeed, alpha=alpha, beta=beta, mach=mach, dynamic_pressure=qbar, density=rho,
         wind_body=jnp.stack(list(wind_body)), velocity_body=(ua, va, wa),

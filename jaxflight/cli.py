@@ -83,14 +83,14 @@ def _fly_point_mass(args: argparse.Namespace) -> int:
 
 
 def _fly(args: argparse.Namespace) -> int:
+    import jax
+
+    jax.config.update("jax_enable_x64", not args.float32)  # both models: float64 unless --float32
     if args.model == "point-mass":
         return _fly_point_mass(args)
     if args.sideslip_deg != 0.0:
         print("jaxflight fly: --sideslip-deg applies to --model point-mass (the F-16 trims coordinated, beta = 0)", file=sys.stderr)
         return 2
-    import jax
-
-    jax.config.update("jax_enable_x64", not args.float32)
     import jax.numpy as jnp
 
     from jaxflight import Status, Wind, f16

@@ -11,6 +11,9 @@ import jax.numpy as jnp
 from jaxflight import atmosphere as _atmosphere
 from jaxflight.engine import EngineParams
 
+ALTITUDE_TOLERANCE = 1e-3
+"""Altitude (m) by which a sample may pass below sea level before it has left the envelope: a trim
+at sea level drifts by round-off (1e-8 m in a minute), which is not a landing."""
 MIN_AIRSPEED = 30.0
 """Airspeed (m/s) below which a rollout reports leaving the envelope: both models divide by the
 airspeed (guarded far below this), and their tables hold for flight, not for standing still."""
@@ -29,10 +32,10 @@ def max_mach(engine: EngineParams) -> float:
 
 def inside(engine: EngineParams, atmosphere_model: str, altitude, mach, airspeed) -> jnp.ndarray:
     """Whether ``altitude`` (m), ``mach`` and ``airspeed`` (m/s) lie inside the shared envelope:
-    altitude from 0 to :func:`ceiling`, Mach up to :func:`max_mach`, airspeed at least
-    :data:`MIN_AIRSPEED`."""
+    altitude from 0 (less :data:`ALTITUDE_TOLERANCE`) to :func:`ceiling`, Mach up to
+    :func:`max_mach`, airspeed at least :data:`MIN_AIRSPEED`."""
     return (
-        (altitude >= 0.0)
+        (altitude >= -ALTITUDE_TOLERANCE)
         & (altitude <= ceiling(engine, atmosphere_model))
         & (mach <= max_mach(engine))
         & (airspeed >= MIN_AIRSPEED)

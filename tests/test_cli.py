@@ -50,3 +50,18 @@ def test_fly_point_mass_in_a_wind(capsys):
 def test_sideslip_is_for_the_point_mass_model(capsys):
     assert cli.main(["fly", "--sideslip-deg", "3", "--duration", "1"]) == 2
     assert "point-mass" in capsys.readouterr().err
+
+
+def test_fly_point_mass_runs_in_float64_by_default():
+    """In a fresh process (x64 off, as a user's): the point-mass branch turned float64 on too, so its
+    trim residual is at float64 round-off (it was 6.8e-6 in float32 with five truncation warnings)."""
+    import re
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-m", "jaxflight.cli", "fly", "--model", "point-mass", "--duration", "1"],
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    residual = float(re.search(r"largest residual ([0-9.e+-]+)", run.stdout).group(1))
+    assert residual < 1e-10
+    assert "truncated" not in run.stderr

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from jaxflight import Status, Wind, f16
+from jaxflight import point_mass as pm
 
 
 @pytest.fixture(scope="module")
@@ -221,3 +222,46 @@ def test_bad_rollout_input(params, trimmed):
         f16.simulate(params, s, c, n_steps=10, checkpoint=0)
     with pytest.raises(ValueError, match="vmap"):
         f16.simulate(params, jax.tree.map(lambda a: jnp.stack([a, a]), s), c, n_steps=10)
+
+
+def test_a_dt_too_long_for_the_actuators_is_refused(params, trimmed):
+    """RK4 damps the actuators' lag (20.2 rad/s) only for dt <= 2.785 / 20.2 = 0.1379 s; beyond it the
+    surfaces oscillate about their commands. The limit is computed here from RK4's stability region."""
+    limit = 2.785 / float(params.actuators.bandwidth)
+    with pytest.raises(ValueError, match=r"too long for the actuators' lag .* dt <= 0\.1379 s"):
+        f16.simulate(params, trimmed.state, trimmed.controls, duration=2.0, dt=0.2)
+    ok = f16.simulate(params, trimmed.state, trimmed.controls, n_steps=10, dt=0.95 * limit)
+    assert int(ok.status) == Status.OK
+    direct = f16.default_params(actuators=False)  # no lag: no limit from it
+    f16.simulate(direct, f16.trim(direct, 200.0, 3000.0).state, trimmed.controls, duration=2.0, dt=0.2)
+    from jaxflight import autopilot
+
+    sched = autopilot.schedule(2.0, 0.2, alpha=0.02, speed=200.0)
+    with pytest.raises(ValueError, match="too long for the actuators' lag"):
+        autopilot.fly_rigid_body(params, autopilot.default_gains(), trimmed.state, sched, dt=0.2)
+
+
+def test_a_sea_level_trim_does_not_leave_the_envelope_by_round_off(params):
+    """The book's sea-level trim (502 ft/s at 0 ft) flown for 5 s: round-off takes h a hair below 0,
+    which is not a landing; a metre below it is."""
+    from jaxflight import units
+
+    trim = f16.trim(params, 502.0 * units.FT, 0.0)
+    traj = f16.simulate(params, trim.state, trim.controls, duration=5.0)
+    assert int(traj.status) == Status.OK, float(np.min(np.asarray(traj.state.h)))
+    assert int(f16.envelope_status(params, trim.state.replace(h=jnp.asarray(-1.0)))) == Status.LEFT_ENVELOPE
+
+
+def test_controls_out_of_their_range_are_refused_or_held_at_the_stops(params, trimmed):
+    s, c = trimmed.state, trimmed.controls
+    with pytest.raises(ValueError, match=r"controls.throttle = 5 is outside the throttle's range 0-1"):
+        f16.simulate(params, s, c.replace(throttle=5.0), duration=1.0)
+    with pytest.raises(ValueError, match="controls.throttle"):
+        f16.vector_field(params, s, c.replace(throttle=-0.1))
+    # traced, the lever's stops hold it: the power rate of throttle 5 is that of full throttle
+    rate = jax.jit(lambda thr: f16.derivatives(params, s, c.replace(throttle=thr)).power)
+    assert float(rate(jnp.asarray(5.0))) == float(rate(jnp.asarray(1.0))) > 0
+    p = pm.default_params()
+    t = pm.trim(p, 200.0, 3000.0)
+    with pytest.raises(ValueError, match=r"command.thrust = -1000 N is negative"):
+        pm.simulate(p, t.state, t.inputs.replace(thrust=-1000.0), duration=1.0)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -135,6 +137,14 @@ def test_crab_points_into_the_wind_and_wing_low_along_the_runway(histories):
             p = r[model].path
             assert abs(float(p.h[-1]) - float(r["schedule"].altitude[-1])) < 5.0
             assert np.max(np.abs(p.y)) < 100.0
+
+
+def test_the_output_folder_has_the_usual_permissions(produced):
+    """Not the private 0700 of a temporary folder: 0777 less the umask, like any folder made here."""
+    out, _ = produced
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o777 & ~umask
 
 
 def test_a_second_run_replaces_the_first(produced, tmp_path):

@@ -396,6 +396,7 @@ def fly_rigid_body(
     dtype = jnp.result_type(initial.u)
     gains, schedule, wind, dt = _prepare(gains, schedule, wind, dt, dtype)
     f16.check_inputs(params, initial)
+    f16.check_lags_stable(params, dt)
     if autopilot is None:
         controls = f16.Controls(initial.power * 0.0, initial.elevator, initial.aileron, initial.rudder)
         bank = path_angles((initial.u, initial.v, initial.w), Euler321.of(initial.phi, initial.theta, initial.psi).to_ned).phi

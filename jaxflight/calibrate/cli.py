@@ -13,9 +13,6 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxflight.point_mass import paper_time_constants
-
-PAPER_TAU_S = paper_time_constants()
 PAPER_CONDITION = (3000.0, 200.0)
 
 
@@ -158,6 +155,8 @@ def write_report(folder: Path, results: list, validation: dict | None, calibrati
     from jaxflight._atomic import write_figure, write_text
     from jaxflight.calibrate._validate import PAPER_MAX_HORIZONTAL_M
 
+    paper_tau = pm.paper_time_constants()
+
     folder.mkdir(parents=True, exist_ok=True)
     table1 = pm.default_params(jnp.float64)
     alpha_deg = np.degrees(table1.cl.row_axis.breakpoints)
@@ -187,7 +186,7 @@ def write_report(folder: Path, results: list, validation: dict | None, calibrati
         taus = _taus(c.params)
         md += ["", "| time constant | paper | rigid-body step response (initial) | calibrated | calibrated - paper |", "|---|---|---|---|---|"]
         for k in ("alpha", "beta", "phi"):
-            md.append(f"| tau_{k} (s) | {PAPER_TAU_S[k]:.3f} | {c.step_taus[k]:.3f} | {taus[k]:.3f} | {taus[k] - PAPER_TAU_S[k]:+.3f} |")
+            md.append(f"| tau_{k} (s) | {paper_tau[k]:.3f} | {c.step_taus[k]:.3f} | {taus[k]:.3f} | {taus[k] - paper_tau[k]:+.3f} |")
         if "phi_rate" in taus:
             md.append(f"| tau_phi_rate (s) | - (first-order) | {c.step_taus['phi_rate']:.3f} | {taus['phi_rate']:.3f} | |")
             md += ["", "Bank response (beyond the paper's first-order lag, Eq. 35): phi' = phi_rate, phi_rate' = "

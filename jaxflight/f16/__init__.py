@@ -21,6 +21,7 @@ from jaxflight.f16._model import (
     State,
     air_data,
     check_inputs,
+    check_lags_stable,
     coefficients,
     derivatives,
     envelope_status,
@@ -46,7 +47,7 @@ from jaxflight.f16._params import (
 __all__ = [
     "AeroTables", "Actuators", "AirData", "Aux", "CONTROL_NAMES", "Coefficients", "Controls", "DAMPING_NAMES",
     "F16Params", "InertiaTerms", "MIN_AIRSPEED", "Outputs", "RESIDUALS", "STATE_NAMES", "State", "TrimResult", "air_data",
-    "book_inertia_terms", "check_inputs", "coefficients", "default_params", "derivatives", "envelope_status",
+    "book_inertia_terms", "check_inputs", "check_lags_stable", "coefficients", "default_params", "derivatives", "envelope_status",
     "flight_path", "flight_path_at", "fly", "loads", "outputs", "rates", "simulate", "step", "stevens_lewis_xdot", "trim",
     "vector_field",
 ]  # fmt: skip

@@ -18,6 +18,7 @@ halves, :func:`loads` (everything the throttle does not change) and :func:`rates
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 
 from jaxflight import _tables
 from jaxflight import engine as _engine
@@ -28,7 +29,8 @@ from jaxflight._tables import Table1D
 from jaxflight.air import AirData, air_data as _air_data, wind_at
 from jaxflight.flight_path import FlightPath
 from jaxflight.frames import Euler321, path_angles
-from jaxflight.integrate import model_step
+from jaxflight._validate import concrete
+from jaxflight.integrate import RK4_REAL_LIMIT, model_step
 from jaxflight.f16._params import (
     AILERON_FULL,
     CZ_BETA_SCALE,
@@ -244,6 +246,34 @@ def check_inputs(params: F16Params, state: State, controls: Controls | None = No
                     f"state.{name} is {leaf_dtype} but the params are {dtype}: give both in one dtype "
                     f"(f16.default_params({leaf_dtype.name}) or cast the state)"
                 )
+    if controls is not None:
+        check_control_range(controls)
+
+
+def check_control_range(controls: Controls) -> None:
+    """``ValueError`` if a concrete throttle (a scalar or per-step values) is outside 0-1; traced
+    throttles beyond it are held at the lever's stops by the model."""
+    throttle = concrete(controls.throttle)
+    if throttle is not None and throttle.dtype.kind == "f" and not np.all((throttle >= 0.0) & (throttle <= 1.0)):
+        worst = float(np.ravel(throttle)[np.argmax(np.abs(np.ravel(throttle) - 0.5))])
+        raise ValueError(
+            f"controls.throttle = {worst:g} is outside the throttle's range 0-1 (0.77 is military power, 1 full "
+            "afterburner); traced throttles beyond it are held at the lever's stops"
+        )
+
+
+def check_lags_stable(params: F16Params, dt: float) -> None:
+    """``ValueError`` if the actuators' first-order lag (``Actuators.bandwidth``, 1/s) is too fast
+    for RK4 at step ``dt`` (s): its mode -bandwidth would grow instead of decay (traced params
+    are not checked; actuators disabled have no lag)."""
+    if not params.actuators.enabled:
+        return
+    bandwidth = concrete(params.actuators.bandwidth)
+    if bandwidth is not None and dt * float(bandwidth) > RK4_REAL_LIMIT:
+        raise ValueError(
+            f"dt = {dt:g} s is too long for the actuators' lag (bandwidth {float(bandwidth):g} 1/s): RK4 integrates it "
+            f"stably only for dt <= {RK4_REAL_LIMIT / float(bandwidth):.4g} s"
+        )
 
 
 def _aux(params: F16Params, state: State, surfaces, wind: Wind, t, rotation: Euler321 | None) -> Aux:
@@ -288,7 +318,8 @@ def _rates(params: F16Params, state: State, controls: Controls, aux: Aux) -> Sta
     # Eqs. (4)-(6).
     n_dot, e_dot, d_dot = rot.to_ned(u, v, w)
 
-    power_dot = _engine.power_rate(state.power, _engine.commanded_power(controls.throttle))
+    throttle = clamp(controls.throttle, 0.0, 1.0)  # the lever's stops
+    power_dot = _engine.power_rate(state.power, _engine.commanded_power(throttle))
 
     act = params.actuators
     if act.enabled:

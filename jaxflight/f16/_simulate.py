@@ -9,7 +9,17 @@ import jax.numpy as jnp
 
 from jaxflight import integrate
 from jaxflight._validate import schedule_inputs
-from jaxflight.f16._model import Controls, F16Params, State, check_inputs, envelope_status, flight_path_at, vector_field
+from jaxflight.f16._model import (
+    Controls,
+    F16Params,
+    State,
+    check_control_range,
+    check_inputs,
+    check_lags_stable,
+    envelope_status,
+    flight_path_at,
+    vector_field,
+)
 from jaxflight.flight_path import along_trajectory
 from jaxflight.wind import Wind, check_wind
 
@@ -55,7 +65,10 @@ def simulate(
     """
     wind = check_wind(wind)
     check_inputs(params, initial)
+    check_lags_stable(params, float(dt))
     dtype = jnp.result_type(initial.u)
+    if isinstance(controls, Controls):
+        check_control_range(controls)
     schedule, control_fn, n = schedule_inputs(
         controls, Controls, "controls", initial, dtype, duration, n_steps, dt, lambda out: check_inputs(params, initial, out)
     )

@@ -244,12 +244,25 @@ def check_inputs(params: Params, state: State, command: Command | None = None) -
             value = concrete(leaf)
             if value is not None and not np.all(np.isfinite(value)):
                 raise ValueError(f"{arg}.{name} is {float(value)!r}; every field must be finite")
+    if command is not None:
+        check_command_range(command)
     check_bank_state(params, state)
     speed = concrete(state.V)
     if speed is not None and speed < MIN_AIRSPEED:
         raise ValueError(
             f"state.V = {float(speed):g} m/s is below {MIN_AIRSPEED:g} m/s: the point-mass model divides by the speed "
             "and its tables hold for flight, not for standing still"
+        )
+
+
+def check_command_range(command: Command) -> None:
+    """``ValueError`` if a concrete thrust command (a scalar or per-step values) is negative; a
+    command below idle thrust gives idle thrust, one above the maximum the maximum."""
+    thrust = concrete(command.thrust)
+    if thrust is not None and thrust.dtype.kind == "f" and np.any(thrust < 0.0):
+        raise ValueError(
+            f"command.thrust = {float(np.min(thrust)):g} N is negative: the engine pushes (at least its idle thrust, "
+            "which a command below it gives)"
         )
 
 

@@ -14,6 +14,7 @@ from jaxflight.point_mass._model import (
     Command,
     Params,
     State,
+    check_command_range,
     check_inputs,
     check_lags_stable,
     envelope_status,
@@ -68,6 +69,8 @@ def simulate(
         raise TypeError(f"initial must be jaxflight.point_mass.State, got {type(initial).__name__}")
     check_inputs(params, initial)
     dtype = jnp.result_type(initial.V)
+    if isinstance(commands, Command):
+        check_command_range(commands)
     schedule, command_fn, n = schedule_inputs(
         commands, Command, "commands", initial, dtype, duration, n_steps, dt, lambda out: check_inputs(params, initial, out)
     )

@@ -12,12 +12,12 @@ import json
 import math
 import os
 import shutil
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+from jaxflight._atomic import make_folder
 from jaxflight.study import _experiments as ex
 from jaxflight.study import _plots
 from jaxflight.study._metrics import path_differences, step_metrics, wrap_deg
@@ -294,7 +294,7 @@ def reproduce(out: str | os.PathLike = "jaxflight-results", only: tuple[str, ...
         raise ValueError(f"{out} exists and was not written by jaxflight reproduce; choose another --out or remove it")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+        staging = make_folder(out.parent, f".{out.name}.partial-")
     except OSError as exc:
         raise ValueError(f"cannot write the output folder {out}: {exc.strerror or exc}") from exc
 
