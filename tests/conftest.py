@@ -59,6 +59,7 @@ LONGEST_FIRST = (
     "test_simulate",  # ~140 s, many small F-16 tests
     "test_point_mass",  # ~150 s
     "test_study",  # ~95 s with its notebook
+    "test_interface",  # ~95 s: rollouts and closed loops of both models, lowerings
     "test_autopilot",
 )
 
