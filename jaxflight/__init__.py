@@ -23,11 +23,7 @@ Shared pieces:
         F100 engine, the RK4 rollout machinery.
 """
 
-from jaxflight import air, atmosphere, autopilot, engine, envelope, f16, frames, integrate, point_mass, study, units
-from jaxflight.flight_path import FlightPath
-from jaxflight.integrate import Trajectory
-from jaxflight.status import Status
-from jaxflight.wind import Wind
+from jaxflight import _lazy
 
 __version__ = "0.1.0"
 
@@ -35,3 +31,17 @@ __all__ = [
     "FlightPath", "Status", "Trajectory", "Wind", "__version__", "air", "atmosphere", "autopilot", "engine", "envelope",
     "f16", "frames", "integrate", "point_mass", "study", "units",
 ]  # fmt: skip
+
+# imported when first used (``jaxflight.f16``, ``from jaxflight import Wind``): the command line
+# builds its parser without importing JAX
+__getattr__, __dir__ = _lazy.attach(
+    __name__,
+    submodules=("air", "atmosphere", "autopilot", "engine", "envelope", "f16", "frames", "integrate", "point_mass", "study",
+                "units"),
+    names={
+        "jaxflight.flight_path": ("FlightPath",),
+        "jaxflight.integrate": ("Trajectory",),
+        "jaxflight.status": ("Status",),
+        "jaxflight.wind": ("Wind",),
+    },
+)

@@ -18,24 +18,7 @@ The paper's Sec. II hand loop, automated with ``jax.grad`` and optax:
    :func:`validate`).
 """
 
-from jaxflight.calibrate._calibrate import Calibration, calibrate_condition, check_checkpoint
-from jaxflight.calibrate._data import (
-    BANK_RESPONSES,
-    Member,
-    TrainingData,
-    design,
-    fit_lag,
-    fit_second_order_lag,
-    pitch_rate_lift,
-    rigid_body_cl_q,
-    static_coefficients,
-    step_taus,
-    training_data,
-    wind_tunnel_params,
-)
-from jaxflight.point_mass import FORMAT, VERSION, condition_record, load_params, read_calibration, save_calibration
-from jaxflight.calibrate._fit import CHANNELS, FitOptions, Windows, apply, calibration_loss, initial_theta, loss_terms, windows
-from jaxflight.calibrate._validate import HELD_OUT, PAPER_MAX_HORIZONTAL_M, validate
+from jaxflight import _lazy
 
 __all__ = [
     "BANK_RESPONSES", "CHANNELS", "Calibration", "FORMAT", "FitOptions", "HELD_OUT", "Member", "PAPER_MAX_HORIZONTAL_M", "TrainingData",
@@ -44,3 +27,19 @@ __all__ = [
     "static_coefficients",
     "step_taus", "training_data", "validate", "wind_tunnel_params", "windows",
 ]  # fmt: skip
+
+# imported when first used, so that ``jaxflight calibrate --help`` does not import JAX
+__getattr__, __dir__ = _lazy.attach(
+    __name__,
+    names={
+        "jaxflight.calibrate._calibrate": ("Calibration", "calibrate_condition", "check_checkpoint"),
+        "jaxflight.calibrate._data": (
+            "BANK_RESPONSES", "Member", "TrainingData", "design", "fit_lag", "fit_second_order_lag", "pitch_rate_lift",
+            "rigid_body_cl_q", "static_coefficients", "step_taus", "training_data", "wind_tunnel_params",
+        ),
+        "jaxflight.point_mass": ("FORMAT", "VERSION", "condition_record", "load_params", "read_calibration", "save_calibration"),
+        "jaxflight.calibrate._fit": ("CHANNELS", "FitOptions", "Windows", "apply", "calibration_loss", "initial_theta", "loss_terms",
+                                     "windows"),
+        "jaxflight.calibrate._validate": ("HELD_OUT", "PAPER_MAX_HORIZONTAL_M", "validate"),
+    },
+)  # fmt: skip

@@ -11,8 +11,6 @@ import math
 import sys
 from pathlib import Path
 
-import numpy as np
-
 PAPER_CONDITION = (3000.0, 200.0)
 
 
@@ -150,6 +148,7 @@ def write_report(folder: Path, results: list, validation: dict | None, calibrati
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import jax.numpy as jnp
+    import numpy as np
 
     from jaxflight import point_mass as pm
     from jaxflight._atomic import write_figure, write_text

@@ -5,25 +5,20 @@
 ``report.md``.
 """
 
-from jaxflight.study._experiments import (
-    AIRSPEED,
-    ALTITUDE,
-    EXPERIMENTS,
-    MANEUVERS,
-    STEPS,
-    Setup,
-    check_dt,
-    crab_sideslip,
-    rk4_stable,
-    run,
-    run_maneuvers,
-    same_program,
-    setup,
-    stability_limit,
-)
-from jaxflight.study._metrics import path_differences, step_metrics
-from jaxflight.study._reproduce import compute_metrics, reproduce
+from jaxflight import _lazy
 
 __all__ = ["AIRSPEED", "ALTITUDE", "EXPERIMENTS", "MANEUVERS", "STEPS", "Setup", "check_dt", "compute_metrics",
            "crab_sideslip", "path_differences", "reproduce", "rk4_stable", "run", "run_maneuvers", "same_program",
            "setup", "stability_limit", "step_metrics"]  # fmt: skip
+
+# imported when first used, so that ``jaxflight reproduce --help`` lists the experiments without importing JAX
+__getattr__, __dir__ = _lazy.attach(
+    __name__,
+    names={
+        "jaxflight.study._catalogue": ("EXPERIMENTS", "MANEUVERS", "STEPS"),
+        "jaxflight.study._experiments": ("AIRSPEED", "ALTITUDE", "Setup", "check_dt", "crab_sideslip", "rk4_stable", "run",
+                                         "run_maneuvers", "same_program", "setup", "stability_limit"),
+        "jaxflight.study._metrics": ("path_differences", "step_metrics"),
+        "jaxflight.study._reproduce": ("compute_metrics", "reproduce"),
+    },
+)  # fmt: skip

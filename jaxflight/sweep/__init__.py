@@ -8,20 +8,28 @@ initial conditions, flown in sharded chunks, stored as they complete.
     results["final_x"], results["status"]      # one row per sample, in sample order
 
 The command line: ``jaxflight sweep FILE --out DIR [--resume] [--samples N]
-[--chunk-size N] [--dry-run] [--float32]``. The TOML format is described in
-:mod:`jaxflight.sweep._config`, the folder format in
+[--chunk-size N] [--batch N] [--devices N] [--dry-run] [--float32]``. The
+TOML format is described in :mod:`jaxflight.sweep._config`, the folder format in
 :mod:`jaxflight.sweep._store`; new models and maneuvers plug in with
 :func:`register_task`.
 """
 
-from jaxflight.sweep import _autopilot, _point_mass  # noqa: F401  (register the "schedule" and "autopilot" tasks)
-from jaxflight.sweep._config import Distribution, Sweep, SweepConfigError, Turbulence, load_sweep, parse_sweep
-from jaxflight.sweep._run import Plan, draw, plan, run
-from jaxflight.sweep._store import Results, SweepFolderError, load
-from jaxflight.sweep._summary import summarize
-from jaxflight.sweep._tasks import Flight, Sample, Timing, register_task, task_names
+from jaxflight import _lazy
 
 __all__ = [
     "Distribution", "Flight", "Plan", "Results", "Sample", "Sweep", "SweepConfigError", "SweepFolderError", "Timing",
     "Turbulence", "draw", "load", "load_sweep", "parse_sweep", "plan", "register_task", "run", "summarize", "task_names",
 ]  # fmt: skip
+
+# imported when first used, so that ``jaxflight sweep --help`` does not import JAX
+__getattr__, __dir__ = _lazy.attach(
+    __name__,
+    names={
+        "jaxflight.sweep._config": ("Distribution", "Sweep", "SweepConfigError", "Turbulence", "load_sweep", "parse_sweep"),
+        "jaxflight.sweep._run": ("Plan", "draw", "plan", "run"),
+        "jaxflight.sweep._store": ("Results", "SweepFolderError", "load"),
+        "jaxflight.sweep._summary": ("summarize",),
+        "jaxflight.sweep._tasks": ("Flight", "Sample", "Timing", "register_task", "task_names"),
+    },
+    first=("jaxflight.sweep._autopilot", "jaxflight.sweep._point_mass"),  # they register the "schedule" and "autopilot" tasks
+)
