@@ -2,15 +2,31 @@
 
 Degrees and knots never appear inside the package; this is the edge where a
 person types and reads values, so options are in m, m/s, s and degrees as
-their names say, and are converted to SI here.
+their names say, and are converted to SI here. It is also the edge where the
+process-wide JAX settings are made, once a command runs (no library function
+changes them): float64, the persistent compilation cache, and the number of
+host devices. Building the parser imports no JAX (``jaxflight --help`` and
+every command's ``--help`` answer at once); the commands import it when they
+run.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
+import re
 import sys
 import time
+from pathlib import Path
+
+COMPILE_CACHE_ENV = "JAXFLIGHT_COMPILE_CACHE"
+"""Environment variable: the compilation cache's folder, or ``off``."""
+
+BATCHED = ("sweep",)
+"""The commands that spread their work over devices (``--devices``)."""
+
+_DEVICE_COUNT_FLAG = "--xla_force_host_platform_device_count"
 
 
 def _positive(kind):
@@ -173,10 +189,91 @@ def _tune_autopilot(args: argparse.Namespace) -> int:
     return 0
 
 
+def default_compile_cache() -> Path:
+    """``$XDG_CACHE_HOME/jaxflight/xla``, or ``~/.cache/jaxflight/xla`` where it is not set (or not absolute)."""
+    base = os.environ.get("XDG_CACHE_HOME", "")
+    return (Path(base) if os.path.isabs(base) else Path.home() / ".cache") / "jaxflight" / "xla"
+
+
+def compile_cache(args: argparse.Namespace) -> Path | str | None:
+    """The folder of the persistent compilation cache for this command: ``--no-compile-cache``
+    (None: off), ``--compile-cache DIR``, then $JAXFLIGHT_COMPILE_CACHE (a folder or ``off``),
+    then JAX's own $JAX_COMPILATION_CACHE_DIR where it is set (``"jax"``: left to JAX), then
+    :func:`default_compile_cache`."""
+    if args.no_compile_cache:
+        return None
+    if args.compile_cache:
+        return Path(args.compile_cache).expanduser()
+    chosen = os.environ.get(COMPILE_CACHE_ENV, "").strip()
+    if chosen.lower() == "off":
+        return None
+    if chosen:
+        return Path(chosen).expanduser()
+    if os.environ.get("JAX_COMPILATION_CACHE_DIR"):
+        return "jax"
+    return default_compile_cache()
+
+
+def _use_compile_cache(args: argparse.Namespace) -> None:
+    import jax
+
+    folder = compile_cache(args)
+    if folder is None:
+        jax.config.update("jax_enable_compilation_cache", False)
+    elif folder != "jax":
+        jax.config.update("jax_compilation_cache_dir", str(folder))
+        if "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS" not in os.environ:
+            # JAX keeps only programs that took over 1 s; a command's hundred small ones add up to more
+            jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+
+
+def host_device_flags(flags: str, devices: int | None, jax_started: bool) -> str:
+    """The XLA_FLAGS for a batched command: ``flags`` with one XLA host (CPU) device per core,
+    or ``devices``, as ``--xla_force_host_platform_device_count`` (XLA reads it when JAX starts).
+
+    A device count that ``flags`` set already stands (``devices`` must agree with it), and so
+    do the settings of a process that started JAX before calling :func:`main` (``jax_started``;
+    ``devices`` is refused there).
+    """
+    given = re.findall(rf"{_DEVICE_COUNT_FLAG}=(\d+)", flags)
+    if given:
+        if devices is not None and devices != int(given[-1]):
+            raise ValueError(f"--devices {devices} disagrees with XLA_FLAGS ({_DEVICE_COUNT_FLAG}={given[-1]}): drop one")
+        return flags
+    if jax_started:
+        if devices is not None:
+            raise ValueError(f"--devices must be set before JAX starts, and this process has imported JAX already: "
+                             f"set XLA_FLAGS={_DEVICE_COUNT_FLAG}={devices} before importing it")  # fmt: skip
+        return flags
+    count = devices if devices is not None else os.cpu_count() or 1
+    return f"{flags} {_DEVICE_COUNT_FLAG}={count}".strip()
+
+
+def _use_host_devices(args: argparse.Namespace) -> None:
+    flags = os.environ.get("XLA_FLAGS", "")
+    wanted = host_device_flags(flags, args.devices, "jax" in sys.modules)
+    if wanted != flags:
+        os.environ["XLA_FLAGS"] = wanted
+
+
+def _edge_options(parser: argparse.ArgumentParser, batched: bool) -> None:
+    """The options of every command that set up JAX for it (cache; devices where ``batched``)."""
+    jax_options = parser.add_argument_group("JAX")
+    cache = jax_options.add_mutually_exclusive_group()
+    cache.add_argument("--compile-cache", metavar="DIR",
+                       help=f"persistent compilation cache folder (default ${COMPILE_CACHE_ENV}, or "
+                            "$XDG_CACHE_HOME/jaxflight/xla, ~/.cache/jaxflight/xla); a second run skips most compiling")  # fmt: skip
+    cache.add_argument("--no-compile-cache", action="store_true", help=f"compile everything afresh (or {COMPILE_CACHE_ENV}=off)")
+    if batched:
+        jax_options.add_argument("--devices", type=_positive(int), metavar="N",
+                                 help="XLA host (CPU) devices to spread the work over (default one per core; 1: one device)")  # fmt: skip
+
+
 def build_parser() -> argparse.ArgumentParser:
+    """The ``jaxflight`` parser (imports no JAX)."""
     parser = argparse.ArgumentParser(prog="jaxflight", description="Differentiable, batched flight simulation in JAX.")
     sub = parser.add_subparsers(dest="command")
-    fly = sub.add_parser("fly", help="trim the Stevens & Lewis F-16 (or the point-mass model) and fly it (the default command)")
+    fly = sub.add_parser("fly", help="trim the Stevens & Lewis F-16 (or the point-mass model) and fly it (what options without a command run)")
     fly.add_argument("--model", choices=("f16", "point-mass"), default="f16", help="rigid-body F-16 (default) or the point-mass model")
     fly.add_argument("--airspeed", type=_positive(float), default=200.0, help="true airspeed, m/s (default 200)")
     fly.add_argument("--altitude", type=_finite, default=3000.0, help="altitude, m (default 3000)")
@@ -211,22 +308,33 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--quiet", action="store_true", help="no progress bar")
     tune.set_defaults(run=_tune_autopilot)
 
-    from jaxflight.sweep.cli import add_parser as add_sweep_parser  # the sweep command
+    from jaxflight.sweep.cli import add_parser as add_sweep_parser
+
     add_sweep_parser(sub)
 
     from jaxflight.calibrate.cli import add_parser as add_calibrate_parser
 
     add_calibrate_parser(sub)
+    for name, command in sub.choices.items():
+        _edge_options(command, batched=name in BATCHED)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command in ``argv`` (default ``sys.argv[1:]``); no arguments print the help.
+    Options without a command fly (``jaxflight --duration 10``)."""
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else argv
-    if not argv or argv[0].startswith("-") and argv[0] not in ("-h", "--help"):
+    if not argv:
+        parser.print_help()
+        return 0
+    if argv[0].startswith("-") and argv[0] not in ("-h", "--help"):
         argv = ["fly", *argv]
     args = parser.parse_args(argv)
     try:
+        if args.command in BATCHED:
+            _use_host_devices(args)
+        _use_compile_cache(args)
         return args.run(args)
     except ValueError as exc:
         print(f"jaxflight {args.command}: {exc}", file=sys.stderr)

@@ -2,9 +2,55 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import textwrap
+
 import pytest
 
 from jaxflight import cli
+
+
+def _fresh(code: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    """``code`` in a fresh interpreter (nothing imported yet, as in the ``jaxflight`` command)."""
+    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, timeout=300, env=env)
+
+
+def test_help_imports_no_jax():
+    """``jaxflight --help``, every command's ``--help`` and a bare ``jaxflight`` (which prints the
+    help, exit 0) build the parser without importing JAX (it took 2.2 s of a 2.2-s ``--help``)."""
+    result = _fresh(
+        """
+        import contextlib, io, re, sys
+        from jaxflight import cli
+
+        commands = re.search(r"[{]([^}]*)[}]", cli.build_parser().format_usage()).group(1).split(",")
+        assert commands == ["fly", "reproduce", "tune-autopilot", "sweep", "calibrate"], commands
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out):
+            assert cli.main([]) == 0
+            for argv in (["--help"], *([c, "--help"] for c in commands)):
+                try:
+                    cli.main(argv)
+                except SystemExit as exc:
+                    assert exc.code == 0, argv
+                else:
+                    raise AssertionError(f"{argv}: no help")
+        assert out.getvalue().startswith("usage: jaxflight [-h]") and "--compile-cache DIR" in out.getvalue()
+        assert "maneuver_3" in out.getvalue()  # reproduce --help lists the experiments
+        print("jax imported:", sorted(m for m in sys.modules if m == "jax" or m.startswith("jax.")) or "no")
+        """
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert result.stdout.strip() == "jax imported: no", result.stdout
+
+
+def test_bare_command_prints_the_help(capsys, monkeypatch):
+    monkeypatch.setattr("sys.argv", ["jaxflight"])
+    assert cli.main() == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: jaxflight") and "fly" in out and "sweep" in out
 
 
 def test_fly_default_prints_a_trimmed_flight(capsys):
@@ -14,7 +60,7 @@ def test_fly_default_prints_a_trimmed_flight(capsys):
     assert "status: ok" in out
 
 
-def test_no_arguments_runs_fly(capsys, monkeypatch):
+def test_options_without_a_command_fly(capsys, monkeypatch):
     # the same flight as above (compiled once); float32 is covered by tests/test_float32.py
     # without switching the process-wide x64 flag off under the other tests
     monkeypatch.setattr("sys.argv", ["jaxflight", "--duration", "2"])
@@ -65,3 +111,73 @@ def test_fly_point_mass_runs_in_float64_by_default():
     residual = float(re.search(r"largest residual ([0-9.e+-]+)", run.stdout).group(1))
     assert residual < 1e-10
     assert "truncated" not in run.stderr
+
+
+# --- the persistent compilation cache and the host devices, set at the edge ------------------
+
+
+def _args(*argv: str):
+    return cli.build_parser().parse_args(["fly", *argv])
+
+
+def test_compile_cache_folder_and_its_order(monkeypatch, tmp_path):
+    """--no-compile-cache, --compile-cache, $JAXFLIGHT_COMPILE_CACHE, JAX's own
+    $JAX_COMPILATION_CACHE_DIR (left to JAX), then the user's cache directory."""
+    for name in ("JAXFLIGHT_COMPILE_CACHE", "JAX_COMPILATION_CACHE_DIR", "XDG_CACHE_HOME"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("HOME", str(tmp_path))
+    assert cli.compile_cache(_args()) == tmp_path / ".cache" / "jaxflight" / "xla"
+    monkeypatch.setenv("XDG_CACHE_HOME", "relative/is/ignored")
+    assert cli.compile_cache(_args()) == tmp_path / ".cache" / "jaxflight" / "xla"
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cli.compile_cache(_args()) == tmp_path / "xdg" / "jaxflight" / "xla"
+    monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path / "jax-own"))
+    assert cli.compile_cache(_args()) == "jax"
+    monkeypatch.setenv("JAXFLIGHT_COMPILE_CACHE", str(tmp_path / "env"))
+    assert cli.compile_cache(_args()) == tmp_path / "env"
+    assert cli.compile_cache(_args("--compile-cache", str(tmp_path / "option"))) == tmp_path / "option"
+    assert cli.compile_cache(_args("--no-compile-cache")) is None
+    monkeypatch.setenv("JAXFLIGHT_COMPILE_CACHE", "OFF")
+    assert cli.compile_cache(_args()) is None
+    assert cli.compile_cache(_args("--compile-cache", str(tmp_path / "option"))) == tmp_path / "option"
+    with pytest.raises(SystemExit):
+        _args("--compile-cache", "x", "--no-compile-cache")
+
+
+def test_commands_keep_their_programs_in_the_cache(tmp_path):
+    """In a fresh process, a command turns JAX's persistent cache on in the user's cache
+    directory (every program kept, also those compiled in under JAX's 1 s); off turns it off."""
+    env = {k: v for k, v in os.environ.items() if k not in ("JAX_COMPILATION_CACHE_DIR", "JAXFLIGHT_COMPILE_CACHE")}
+    code = """
+        import pathlib, jax
+        from jaxflight import cli
+
+        assert cli.main(["tune-autopilot", "--out", "no/such/folder/gains.json", "--quiet"]) == 2  # stops after the setup
+        print(jax.config.jax_enable_compilation_cache, jax.config.jax_compilation_cache_dir)
+        jax.jit(lambda x: x * 3.0 + 1.0)(2.0)
+        print(len(list(pathlib.Path(jax.config.jax_compilation_cache_dir or "-").glob("*"))))
+        """
+    on = _fresh(code, env={**env, "XDG_CACHE_HOME": str(tmp_path)})
+    assert on.returncode == 0, on.stderr[-3000:]
+    enabled, folder = on.stdout.split()[:2]
+    assert (enabled, folder) == ("True", str(tmp_path / "jaxflight" / "xla"))
+    assert int(on.stdout.split()[2]) >= 1  # the small program is kept
+    off = _fresh(code, env={**env, "XDG_CACHE_HOME": str(tmp_path / "other"), "JAXFLIGHT_COMPILE_CACHE": "off"})
+    assert off.returncode == 0, off.stderr[-3000:]
+    assert off.stdout.split()[0] == "False" and not (tmp_path / "other").exists()
+
+
+def test_host_devices_one_per_core_unless_set():
+    flag = "--xla_force_host_platform_device_count"
+    cores = os.cpu_count() or 1
+    assert cli.host_device_flags("", None, jax_started=False) == f"{flag}={cores}"
+    assert cli.host_device_flags("--xla_cpu_use_fusion_emitters=false", 3, jax_started=False) == (
+        f"--xla_cpu_use_fusion_emitters=false {flag}=3"
+    )
+    assert cli.host_device_flags(f"{flag}=4", None, jax_started=False) == f"{flag}=4"  # the user's own count stands
+    assert cli.host_device_flags(f"{flag}=4", 4, jax_started=False) == f"{flag}=4"
+    with pytest.raises(ValueError, match="--devices 2 disagrees with XLA_FLAGS"):
+        cli.host_device_flags(f"{flag}=4", 2, jax_started=False)
+    assert cli.host_device_flags("", None, jax_started=True) == ""  # a caller that started JAX keeps its devices
+    with pytest.raises(ValueError, match="before JAX starts"):
+        cli.host_device_flags("", 2, jax_started=True)

@@ -41,7 +41,7 @@ def env():
 
 
 def sweep_command(*args: str) -> list[str]:
-    return [sys.executable, "-m", "jaxflight.cli", "sweep", *args]
+    return [sys.executable, "-m", "jaxflight.cli", "sweep", *args, "--devices", "1"]  # the command's default: one per core
 
 
 def tree_digest(folder: Path) -> dict[str, str]:
@@ -212,19 +212,35 @@ def test_reference_run_loads_in_sample_order(reference):
 
 
 def test_same_numbers_on_1_and_2_devices_and_for_two_chunk_sizes(reference, tmp_path, env):
-    # two devices (each compiles its own program, the test's main cost): chunks of 16 give
-    # each device two calls of 4, chunks of 12 give one device two calls and the other one
-    two = {**env, "XLA_FLAGS": f"{env.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=2".strip()}
-    script = (
-        "import sys, jax\n"
-        "from jaxflight import cli\n"
-        "assert jax.device_count() == 2, jax.devices()\n"
-        f"for chunk in ('16', '12'):\n"
-        f"    assert cli.main(['sweep', {str(DEMO)!r}, '--out', {str(tmp_path)!r} + '/c' + chunk, '--samples', '48', '--chunk-size', chunk]) == 0\n"
-    )  # fmt: skip
-    done = subprocess.run([sys.executable, "-c", script], env=two, capture_output=True, text=True)
+    # two devices, as the command sets them before JAX starts (one per core by default; each
+    # device compiles its own program, the test's main cost): chunks of 16 give each device two
+    # calls of 4, chunks of 12 give one device two calls and the other one
+    script = f"""
+import sys
+import numpy as np
+from jaxflight import cli
+
+assert "jax" not in sys.modules
+assert cli.main(["sweep", {str(DEMO)!r}, "--dry-run", "--devices", "2"]) == 0  # starts JAX with 2 host devices
+import jax
+
+assert jax.device_count() == 2, jax.devices()
+flown, put = set(), jax.device_put
+
+def recording(x, device=None, *args, **kwargs):  # which devices get calls with samples (not only padding)
+    if isinstance(x, np.ndarray) and x.dtype == np.int32 and (x >= 0).any():
+        flown.add(device.id)
+    return put(x, device, *args, **kwargs)
+
+jax.device_put = recording
+for chunk in ("16", "12"):
+    assert cli.main(["sweep", {str(DEMO)!r}, "--out", {str(tmp_path)!r} + "/c" + chunk, "--samples", "48", "--chunk-size", chunk, "--devices", "2"]) == 0
+print(sorted(flown))
+"""  # fmt: skip
+    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert "over 2 device(s)" in done.stderr
+    assert done.stdout.splitlines()[-1] == "[0, 1]"  # both devices flew samples
     want, c16, c12 = sw.load(reference), sw.load(tmp_path / "c16"), sw.load(tmp_path / "c12")
     assert set(c16) == set(c12) == set(want)
     # bit for bit: every sample is flown by the same program at the same row (sweeps/demo: batch 4)
@@ -327,6 +343,20 @@ def test_errors_leave_existing_results_untouched(reference, tmp_path, capsys):
         assert cli.main(["sweep", str(path), "--out", str(reference), "--resume"]) == 2
         assert str(path) in capsys.readouterr().err
     assert tree_digest(reference) == before
+
+
+def test_a_chunk_smaller_than_the_files_batch(capsys):
+    """A --chunk-size below the file's batch (2,048 where the file sets none) makes the batch the
+    chunk size, as in a file (it failed: "must be a multiple of batch (2048)"); --batch sets it."""
+    approach = str(ROOT / "sweeps" / "crosswind_approach.toml")  # chunk_size 4096, no batch
+    assert cli.main(["sweep", approach, "--dry-run", "--chunk-size", "1000"]) == 0
+    assert "10 chunks of 1,000 in calls of 1,000" in capsys.readouterr().out
+    assert cli.main(["sweep", approach, "--dry-run", "--chunk-size", "3000", "--batch", "1000"]) == 0
+    assert "4 chunks of 3,000 in calls of 1,000" in capsys.readouterr().out
+    assert cli.main(["sweep", approach, "--dry-run", "--batch", "1024"]) == 0
+    assert "3 chunks of 4,096 in calls of 1,024" in capsys.readouterr().out
+    assert cli.main(["sweep", approach, "--dry-run", "--chunk-size", "3000"]) == 2
+    assert "give --chunk-size 4096 or a --batch that divides 3000" in capsys.readouterr().err
 
 
 def test_cli_dry_run_prints_the_plan(capsys):

@@ -31,6 +31,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     sweep.add_argument("--resume", action="store_true", help="continue an interrupted run in DIR (keeps its finished chunks)")
     sweep.add_argument("--samples", type=_positive_int, metavar="N", help="number of samples (overrides the file)")
     sweep.add_argument("--chunk-size", type=_positive_int, metavar="N", help="samples per chunk (overrides the file)")
+    sweep.add_argument("--batch", type=_positive_int, metavar="N",
+                       help="samples per compiled call on one device (overrides the file; with a --chunk-size below the "
+                            "file's batch, the batch is the chunk size); a chunk is a whole number of batches")  # fmt: skip
     sweep.add_argument("--dry-run", action="store_true", help="print the plan (inputs, chunks, devices) and fly nothing")
     sweep.add_argument("--float32", action="store_true", help="compute in float32 (default: the file's dtype, float64 if not set)")
     several = sweep.add_argument_group(
@@ -110,7 +113,13 @@ def run_command(args: argparse.Namespace) -> int:
     from jaxflight.status import describe
 
     sweep = sw.load_sweep(args.file)
-    changes = {"samples": args.samples, "chunk_size": args.chunk_size, "dtype": "float32" if args.float32 else None}
+    chunk = args.chunk_size or sweep.chunk_size
+    batch = args.batch or (min(sweep.batch, chunk) if args.chunk_size else sweep.batch)  # as in a file without a batch
+    if chunk % batch:
+        print(f"jaxflight sweep: a chunk ({chunk:,} samples) must be a whole number of batches ({batch:,} samples per "
+              f"compiled call): give --chunk-size {-(-chunk // batch) * batch} or a --batch that divides {chunk}", file=sys.stderr)  # fmt: skip
+        return 2
+    changes = {"samples": args.samples, "chunk_size": chunk, "batch": batch, "dtype": "float32" if args.float32 else None}
     sweep = sweep.replace(**{k: v for k, v in changes.items() if v is not None})
     if args.dry_run:
         print(sw.plan(sweep, args.out))
@@ -123,6 +132,10 @@ def run_command(args: argparse.Namespace) -> int:
         f"jaxflight sweep: {sweep.name!r}, {sweep.samples:,} samples in {sweep.n_chunks:,} chunks over "
         f"{len(plan.devices)} device(s) -> {args.out}" + (f" ({len(plan.done)} chunks already done)" if plan.done else "")
     )
+    calls, n = -(-min(sweep.chunk_size, sweep.samples) // sweep.batch), len(plan.devices)
+    if calls < n:  # the runner pads the calls to a multiple of the devices
+        header += (f"\n  (a chunk is {calls} call(s) of {sweep.batch:,} samples: {n - calls} of the {n} devices fly only padding; "
+                   "a larger --chunk-size or a smaller --batch uses them all)")  # fmt: skip
     start = time.perf_counter()
     if jax.process_index() != 0:  # process 0 shows the progress and writes
         sw.run(sweep, args.out, resume=args.resume)
