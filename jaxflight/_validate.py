@@ -82,6 +82,25 @@ def per_step(controls: Any, n_steps: int | None, dtype, what: str) -> tuple[Any,
     return jax.tree.map(lambda a: jnp.broadcast_to(jnp.asarray(a, dtype), (n_steps,)), controls), n_steps
 
 
+def lists_as_arrays(inputs: Any, cls: type, what: str) -> Any:
+    """``inputs`` (an instance of ``cls``; anything else is returned as it is) with its Python
+    lists and tuples turned into arrays: to JAX a list is a PyTree of separate values, not one
+    array over the steps. ``TypeError`` naming the field where a list is not an array of numbers."""
+    if not isinstance(inputs, cls):
+        return inputs
+    arrays = {}
+    for name, value in inputs.__dict__.items():
+        if isinstance(value, (list, tuple)):
+            try:
+                arrays[name] = jnp.asarray(value)
+            except (TypeError, ValueError) as exc:
+                raise TypeError(
+                    f"{what}.{name} must be a number or an array over the steps, shape (n_steps,); got a "
+                    f"{type(value).__name__} that is not an array of numbers ({exc})"
+                ) from None
+    return inputs.replace(**arrays) if arrays else inputs
+
+
 def schedule_inputs(inputs: Any, cls: type, what: str, initial: Any, dtype, duration, n_steps, dt, check_output) -> tuple[Any, Any, int]:
     """Sort a rollout's inputs into (per-step arrays, None, n) or (None, function, n).
 

@@ -614,6 +614,19 @@ def test_bad_input_gives_clear_errors(params):
         pm.simulate(params, s, f16.Controls(*(jnp.zeros(()),) * 4), duration=1.0)
 
 
+def test_python_lists_are_command_arrays(params):
+    """A list over the steps is an array (to JAX a list is a PyTree of separate values: it gave a
+    raw error from inside the rollout's trace); one that is no array of numbers is refused by name."""
+    trim = pm.trim(params, 200.0, 3000.0)
+    c = trim.command
+    lists = pm.simulate(params, trim.state, c.replace(alpha=[float(c.alpha)], thrust=[float(c.thrust)]))
+    held = pm.simulate(params, trim.state, c, n_steps=1)
+    for name in ("V", "gamma", "x", "h", "power"):
+        np.testing.assert_array_equal(getattr(lists.state, name), getattr(held.state, name))
+    with pytest.raises(TypeError, match=r"commands.thrust must be a number or an array over the steps"):
+        pm.fly(params, trim.state, c.replace(thrust=["full"]))
+
+
 def test_near_zero_airspeed_in_a_batch_gives_a_status_not_nan(params):
     trim = pm.trim(params, 200.0, 3000.0)
     states = jax.tree.map(lambda a: jnp.stack([a, a]), trim.state).replace(V=jnp.array([200.0, 1e-3]))

@@ -89,7 +89,9 @@ def test_control_forms_agree(params, trimmed):
     const = f16.simulate(params, trimmed.state, c, n_steps=n)
     arrays = f16.simulate(params, trimmed.state, jax.tree.map(lambda a: jnp.full((n,), a), c))
     feedback = f16.simulate(params, trimmed.state, lambda t, s: c, n_steps=n)
-    for other in (arrays, feedback):
+    # Python lists over the steps are arrays (to JAX a list is a PyTree of n separate values)
+    lists = f16.simulate(params, trimmed.state, c.replace(throttle=[float(c.throttle)] * n, elevator=(float(c.elevator),) * n))
+    for other in (arrays, feedback, lists):
         for name in ("u", "w", "q", "theta", "x", "h"):
             np.testing.assert_array_equal(getattr(other.state, name), getattr(const.state, name))
 
@@ -214,6 +216,9 @@ def test_bad_rollout_input(params, trimmed):
         f16.simulate(params, s, lambda t, st: (0.5, 0.0, 0.0, 0.0), duration=1.0)
     with pytest.raises(TypeError, match="controls must be"):
         f16.simulate(params, s, [0.5, 0.0, 0.0, 0.0], duration=1.0)
+    for bad in (["idle", "full"], [[0.5, 0.5], 0.5]):  # was a raw error from inside the rollout's trace
+        with pytest.raises(TypeError, match=r"controls.throttle must be a number or an array over the steps"):
+            f16.simulate(params, s, c.replace(throttle=bad))
     with pytest.raises(ValueError, match="dt must be"):
         f16.simulate(params, s, c, duration=1.0, dt=-0.01)
     with pytest.raises(ValueError, match="save_every"):

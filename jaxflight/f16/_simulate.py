@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxflight import integrate
-from jaxflight._validate import schedule_inputs
+from jaxflight._validate import lists_as_arrays, schedule_inputs
 from jaxflight.f16._model import (
     Controls,
     F16Params,
@@ -45,7 +45,7 @@ def simulate(
         params: the aircraft (:func:`~jaxflight.f16.default_params`).
         initial: the state at t = 0 (e.g. from :func:`~jaxflight.f16.trim`).
         controls: :class:`Controls` with scalar fields (held constant), with
-            arrays of shape ``(n_steps,)`` (one value per step), or a pure
+            arrays (or lists) of shape ``(n_steps,)`` (one value per step), or a pure
             function ``(t, state) -> Controls`` (feedback; as a
             ``jax.tree_util.Partial(fn, *arrays)`` one compiled program serves every
             value of its arrays, e.g. of a controller's gains).
@@ -67,6 +67,7 @@ def simulate(
     check_inputs(params, initial)
     check_lags_stable(params, float(dt))
     dtype = jnp.result_type(initial.u)
+    controls = lists_as_arrays(controls, Controls, "controls")
     if isinstance(controls, Controls):
         check_control_range(controls)
     schedule, control_fn, n = schedule_inputs(

@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxflight import integrate
-from jaxflight._validate import schedule_inputs
+from jaxflight._validate import lists_as_arrays, schedule_inputs
 from jaxflight.flight_path import along_trajectory
 from jaxflight.point_mass._model import (
     Command,
@@ -45,7 +45,7 @@ def simulate(
         params: the aircraft (:func:`~jaxflight.point_mass.default_params`).
         initial: the state at t = 0 (e.g. from :func:`~jaxflight.point_mass.trim`).
         commands: a :class:`Command` with scalar fields (held constant), with
-            arrays of shape ``(n_steps,)`` (one value per step, held over the
+            arrays (or lists) of shape ``(n_steps,)`` (one value per step, held over the
             step), or a pure function ``(t, state) -> Command`` (feedback; as a
             ``jax.tree_util.Partial(fn, *arrays)`` one compiled program serves every
             value of its arrays, e.g. of a controller's gains).
@@ -69,6 +69,7 @@ def simulate(
         raise TypeError(f"initial must be jaxflight.point_mass.State, got {type(initial).__name__}")
     check_inputs(params, initial)
     dtype = jnp.result_type(initial.V)
+    commands = lists_as_arrays(commands, Command, "commands")
     if isinstance(commands, Command):
         check_command_range(commands)
     schedule, command_fn, n = schedule_inputs(
