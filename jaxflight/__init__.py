@@ -21,6 +21,11 @@ Shared pieces:
         the flight envelope both models share.
     atmosphere, engine, integrate: the book's and ISA 1976 atmospheres, the
         F100 engine, the RK4 rollout machinery.
+
+Trajectory optimisation:
+    optimize: direct multiple shooting over any pure model, solved by a pure-JAX
+        interior-point method (jit, vmap over problems).
+    bryson: Bryson's supersonic interceptor, the optimiser's external check.
 """
 
 from jaxflight import _lazy
@@ -28,16 +33,16 @@ from jaxflight import _lazy
 __version__ = "0.1.0"
 
 __all__ = [
-    "FlightPath", "Status", "Trajectory", "Wind", "__version__", "air", "atmosphere", "autopilot", "engine", "envelope",
-    "f16", "frames", "integrate", "point_mass", "study", "units",
+    "FlightPath", "Status", "Trajectory", "Wind", "__version__", "air", "atmosphere", "autopilot", "bryson", "engine",
+    "envelope", "f16", "frames", "integrate", "optimize", "point_mass", "study", "units",
 ]  # fmt: skip
 
 # imported when first used (``jaxflight.f16``, ``from jaxflight import Wind``): the command line
 # builds its parser without importing JAX
 __getattr__, __dir__ = _lazy.attach(
     __name__,
-    submodules=("air", "atmosphere", "autopilot", "engine", "envelope", "f16", "frames", "integrate", "point_mass", "study",
-                "units"),
+    submodules=("air", "atmosphere", "autopilot", "bryson", "engine", "envelope", "f16", "frames", "integrate", "optimize",
+                "point_mass", "study", "units"),
     names={
         "jaxflight.flight_path": ("FlightPath",),
         "jaxflight.integrate": ("Trajectory",),

@@ -1,0 +1,321 @@
+"""Solving a :class:`~jaxflight.optimize.Problem`: the host loop, results, checkpoints.
+
+:func:`solve` runs the jitted interior-point iteration in chunks, shows a
+progress bar (iteration, objective, constraint violation), writes a checkpoint
+between chunks when asked, and returns a :class:`Solution` in SI units.
+:func:`solve_batch` solves a batch of problems (a batch of ``data``) in one
+vmapped program.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxflight.optimize import _solver
+from jaxflight.optimize._problem import Problem, Transcription, segment_rollout, transcribe
+from jaxflight.optimize._solver import Options, SolveStatus
+
+_COMPILED: dict[int, tuple[Problem, Transcription, Any]] = {}
+
+
+def _compiled(problem: Problem):
+    """The transcription of ``problem`` and its jitted (single, batched) chunk functions, made once."""
+    entry = _COMPILED.get(id(problem))
+    if entry is None or entry[0] is not problem:
+        tr = transcribe(problem)
+        program = tr.program
+
+        def start(s, c, data, options):
+            return _solver.initial_state(program, s, c, data, options)
+
+        def chunk(state, data, options, n):
+            return _solver.advance(program, data, options, state, n)
+
+        fns = {
+            "start": jax.jit(start, static_argnums=3),
+            "chunk": jax.jit(chunk, static_argnums=2),
+            "start_batch": jax.jit(jax.vmap(start, in_axes=(0, 0, 0, None)), static_argnums=3),
+            "chunk_batch": jax.jit(jax.vmap(chunk, in_axes=(0, 0, None, None)), static_argnums=2),
+        }
+        entry = (problem, tr, fns)
+        _COMPILED[id(problem)] = entry
+    return entry[1], entry[2]
+
+
+@dataclasses.dataclass(frozen=True)
+class Solution:
+    """An optimal-control solution (SI units).
+
+    Attributes:
+        time: node times (N+1,) (s).
+        states: states at the nodes (N+1, n_state), integrated from the initial state
+            through every segment (continuous to the solver's tolerance).
+        controls: controls at the nodes (N+1, n_control).
+        horizon: the horizon T (s).
+        objective: the cost (unscaled).
+        status: a :class:`SolveStatus`.
+        iterations: interior-point iterations.
+        max_violation, rms_violation: of the scaled constraints at the end.
+        optimality: scaled dual infeasibility at the end.
+        history: per-iteration objective (scaled), violations, optimality, mu, step.
+        worst_constraint: the name of the most violated constraint and its scaled value.
+        solve_seconds: wall time of the solve, compilation included.
+    """
+
+    time: np.ndarray
+    states: np.ndarray
+    controls: np.ndarray
+    horizon: float
+    objective: float
+    status: SolveStatus
+    iterations: int
+    max_violation: float
+    rms_violation: float
+    optimality: float
+    history: dict
+    worst_constraint: tuple[str, float]
+    solve_seconds: float
+    problem_name: str = ""
+
+    @property
+    def converged(self) -> bool:
+        return self.status == SolveStatus.CONVERGED
+
+    def message(self) -> str:
+        """One line: status, objective, violation and the most violated constraint."""
+        name, value = self.worst_constraint
+        text = (
+            f"{self.problem_name}: {self.status.name.lower().replace('_', ' ')} after {self.iterations} iterations; "
+            f"objective {self.objective:.6g}, horizon {self.horizon:.6g} s, max violation {self.max_violation:.2e}"
+        )
+        if not self.converged:
+            text += f"; most violated: {name} ({value:.3g} scaled)"
+        return text
+
+
+def _constraint_names(problem: Problem) -> tuple[list[str], list[str]]:
+    """Names of the equality rows and of the inequality rows, in the solver's order."""
+    p = problem
+    L, S, nx = p.intervals_per_segment, p.segments, p.n_state
+    fixed = [i for i in range(nx) if i not in p.initial_free]
+    eq = [f"initial {p.state_names[i]}" for i in fixed] + (["fixed horizon"] if p.horizon is not None else [])
+    stage_state = list(p.state_names) + [f"{n} (node continuity)" for n in p.control_names] + ["horizon copy"]
+    for k in range(S):
+        eq += [f"continuity of {n} at segment {k + 1}/{S}" for n in stage_state]
+    eq += [f"terminal {n}" for n in p.terminal_names]
+
+    def rows(names, lower, upper):
+        return [f"{n} >= {lo:g}" for n, lo in zip(names, lower) if np.isfinite(lo)] + [
+            f"{n} <= {hi:g}" for n, hi in zip(names, upper) if np.isfinite(hi)
+        ]
+
+    node = rows(p.control_names, p.control_lower, p.control_upper) + rows(p.path_names, p.path_lower, p.path_upper)
+    rate = rows([f"rate of {n}" for n in p.control_names], -p.control_rate_limit, p.control_rate_limit)
+    ineq = []
+    for k in range(S):
+        for j in range(L):
+            ineq += [f"{r} at node {k * L + j}" for r in node]
+        for j in range(L):
+            ineq += [f"{r} in interval {k * L + j}" for r in rate]
+    ineq += [f"{r} at node {p.intervals}" for r in node]
+    if p.horizon is None:
+        ineq += rows(["horizon"], [p.horizon_bounds[0]], [p.horizon_bounds[1]])
+    return eq, ineq
+
+
+def _worst(problem: Problem, tr: Transcription, x: _solver.Iterate, data) -> tuple[str, float]:
+    ev = _solver.evaluate(tr.program, x.s, x.c, data)
+    eq = np.asarray(_solver._equalities(ev, x.s))
+    ineq = np.concatenate([np.asarray(ev.g).ravel(), np.asarray(ev.gT)])
+    eq_names, ineq_names = _constraint_names(problem)
+    best = ("none", 0.0)
+    if eq.size:
+        i = int(np.nanargmax(np.abs(eq)))
+        best = (eq_names[i], float(eq[i]))
+    if ineq.size:
+        j = int(np.nanargmax(ineq))
+        if ineq[j] > abs(best[1]):
+            best = (ineq_names[j], float(ineq[j]))
+    return best
+
+
+def guess_linear(problem: Problem, data, final_state, controls, horizon=None):
+    """An initial guess: states straight from the initial state to ``final_state`` (SI), the
+    controls (SI, (n_control,) or (N+1, n_control)) as given, the horizon (s; default the
+    problem's fixed horizon or its ``time_scale``)."""
+    p = problem
+    x0 = jnp.asarray(p.initial_state(data))
+    w = jnp.linspace(0.0, 1.0, p.intervals + 1)[:, None]
+    states = x0[None] + w * (jnp.asarray(final_state, x0.dtype) - x0)[None]
+    u = jnp.broadcast_to(jnp.asarray(controls, x0.dtype), (p.intervals + 1, p.n_control))
+    T = p.horizon if p.horizon is not None else (horizon if horizon is not None else p.time_scale)
+    return states, u, T
+
+
+def _check_guess(problem: Problem, states, controls, horizon):
+    p = problem
+    states, controls = np.asarray(states), np.asarray(controls)
+    if states.shape[-2:] != (p.intervals + 1, p.n_state):
+        raise ValueError(f"guess states must have shape (..., {p.intervals + 1}, {p.n_state}), got {states.shape}")
+    if controls.shape[-2:] != (p.intervals + 1, p.n_control):
+        raise ValueError(f"guess controls must have shape (..., {p.intervals + 1}, {p.n_control}), got {controls.shape}")
+    for name, a in (("states", states), ("controls", controls), ("horizon", np.asarray(horizon))):
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"guess {name} hold NaN or inf")
+
+
+def _trajectory(problem: Problem, tr: Transcription, s, c, data):
+    """Node times, states (integrated segment by segment from the solved start states), controls."""
+    nodes_u, starts, T = tr.unpack(s, c)
+    L = problem.intervals_per_segment
+    u_seg = jnp.concatenate([nodes_u[:-1].reshape(problem.segments, L, -1), nodes_u[L::L][:, None]], axis=1)
+    ks = jnp.arange(problem.segments)
+    _, states, _ = jax.vmap(segment_rollout, in_axes=(None, 0, 0, 0, None, None))(problem, ks, starts[:-1], u_seg, T, data)
+    node_states = jnp.concatenate([states[:, :-1].reshape(-1, problem.n_state), states[-1, -1:]], axis=0)
+    return jnp.arange(problem.intervals + 1) * (T / problem.intervals), node_states, nodes_u, T
+
+
+def _solution(problem, tr, state, data, seconds) -> Solution:
+    x = state.x
+    ev = _solver.evaluate(tr.program, x.s, x.c, data)
+    t, states, controls, T = _trajectory(problem, tr, x.s, x.c, data)
+    n = int(state.iteration)
+    history = {k: np.asarray(v)[: max(n, 1)] for k, v in state.history._asdict().items()}
+    status = SolveStatus(int(state.status))
+    if status == SolveStatus.RUNNING:
+        status = SolveStatus.ITERATION_LIMIT
+    objective = float(_solver._objective(ev)) * problem.cost_scale
+    eq = np.asarray(_solver._equalities(ev, x.s))
+    ineq = np.maximum(np.concatenate([np.asarray(ev.g).ravel(), np.asarray(ev.gT)]), 0.0)
+    viol = np.concatenate([eq, ineq])
+    return Solution(
+        time=np.asarray(t), states=np.asarray(states), controls=np.asarray(controls), horizon=float(T),
+        objective=objective, status=status, iterations=n,
+        max_violation=float(np.max(np.abs(viol))) if viol.size else 0.0,
+        rms_violation=float(np.sqrt(np.mean(viol**2))) if viol.size else 0.0,
+        optimality=float(history["optimality"][-1]) if n else float("nan"), history=history,
+        worst_constraint=_worst(problem, tr, x, data), solve_seconds=seconds, problem_name=problem.name,
+    )  # fmt: skip
+
+
+def _save_checkpoint(path: Path, state) -> None:
+    leaves = jax.tree.leaves(state)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, *[np.asarray(leaf) for leaf in leaves])
+    os.replace(tmp, path)
+
+
+def _load_checkpoint(path: Path, like):
+    with np.load(path) as f:
+        arrays = [f[f"arr_{i}"] for i in range(len(f.files))]
+    leaves, treedef = jax.tree.flatten(like)
+    if len(arrays) != len(leaves) or any(a.shape != np.shape(b) for a, b in zip(arrays, leaves)):
+        raise ValueError(f"{path}: the checkpoint belongs to another problem or solver setting; delete it to start afresh")
+    return jax.tree.unflatten(treedef, [jnp.asarray(a, jnp.asarray(b).dtype) for a, b in zip(arrays, leaves)])
+
+
+def solve(
+    problem: Problem,
+    guess,
+    data=None,
+    *,
+    options: Options | None = None,
+    chunk: int = 10,
+    progress: bool = True,
+    checkpoint: str | os.PathLike | None = None,
+) -> Solution:
+    """Solve ``problem`` from ``guess`` = (node states (N+1, n_state), node controls
+    (N+1, n_control), horizon (s)), all SI (see :func:`guess_linear`).
+
+    Args:
+        data: the PyTree the problem's functions read.
+        options: solver settings (:class:`Options`).
+        chunk: iterations per jitted call, between which progress is shown and the checkpoint written.
+        progress: show a progress bar (tqdm) with iteration, objective and violation.
+        checkpoint: a ``.npz`` path: written after every chunk; a solve that finds it resumes
+            from it (and it is removed once the solve ends).
+
+    Returns:
+        a :class:`Solution`; ``solution.status`` says whether it converged. A solve that does
+        not converge returns its last iterate with its status, never raises.
+    """
+    options = options or Options()
+    states, controls, horizon = guess
+    _check_guess(problem, states, controls, horizon)
+    tr, fns = _compiled(problem)
+    t0 = time.perf_counter()
+    s, c = tr.pack(jnp.asarray(states), jnp.asarray(controls), horizon)
+    state = fns["start"](s, c, data, options)
+    path = Path(checkpoint) if checkpoint is not None else None
+    if path is not None and path.exists():
+        state = _load_checkpoint(path, state)
+    bar = _progress(problem, options, progress)
+    while int(state.status) == SolveStatus.RUNNING:
+        state = fns["chunk"](state, data, options, jnp.asarray(chunk))
+        _show(bar, state, problem)
+        if path is not None:
+            _save_checkpoint(path, state)
+    if bar is not None:
+        bar.close()
+    solution = _solution(problem, tr, state, data, time.perf_counter() - t0)
+    if path is not None and path.exists():
+        path.unlink()
+    return solution
+
+
+def solve_batch(problem: Problem, guesses, data, *, options: Options | None = None, chunk: int = 10, progress: bool = True):
+    """Solve a batch of problems (``data`` and ``guesses`` batched on their leading axis) in one
+    vmapped program. Returns a list of :class:`Solution` (one per problem; ``solve_seconds`` is
+    the whole batch's)."""
+    options = options or Options()
+    states, controls, horizon = guesses
+    _check_guess(problem, states, controls, np.asarray(horizon))
+    tr, fns = _compiled(problem)
+    t0 = time.perf_counter()
+    s, c = jax.vmap(tr.pack)(jnp.asarray(states), jnp.asarray(controls), jnp.asarray(horizon))
+    state = fns["start_batch"](s, c, data, options)
+    bar = _progress(problem, options, progress)
+    while bool(np.any(np.asarray(state.status) == SolveStatus.RUNNING)):
+        state = fns["chunk_batch"](state, data, options, jnp.asarray(chunk))
+        if bar is not None:
+            done = int(np.sum(np.asarray(state.status) != SolveStatus.RUNNING))
+            bar.n = int(np.max(np.asarray(state.iteration)))
+            bar.set_postfix_str(f"{done}/{np.shape(state.status)[0]} done")
+            bar.refresh()
+    if bar is not None:
+        bar.close()
+    seconds = time.perf_counter() - t0
+    n = np.shape(state.status)[0]
+    return [
+        _solution(problem, tr, jax.tree.map(lambda a: a[i], state), jax.tree.map(lambda a: a[i], data), seconds)
+        for i in range(n)
+    ]
+
+
+def _progress(problem, options, enabled):
+    if not enabled:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=options.max_iter, desc=f"optimize {problem.name}", unit="it", leave=False)
+
+
+def _show(bar, state, problem):
+    if bar is None:
+        return
+    i = int(state.iteration)
+    h = state.history
+    last = max(i - 1, 0)
+    bar.n = i
+    bar.set_postfix_str(
+        f"objective {float(h.objective[last]) * problem.cost_scale:.6g}, violation {float(h.max_violation[last]):.1e}"
+    )
+    bar.refresh()

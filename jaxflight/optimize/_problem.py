@@ -1,0 +1,322 @@
+"""Optimal-control problems and their direct multiple-shooting transcription.
+
+A :class:`Problem` is a continuous model ``xdot = dynamics(x, u, t, data)`` on flat
+arrays in SI units, controls on ``intervals + 1`` nodes (piecewise linear or
+piecewise constant per interval), a fixed or free horizon, and constraints and
+costs as pure functions. :func:`transcribe` turns it into the stage-structured
+program of :mod:`jaxflight.optimize._solver`:
+
+* the horizon is cut into ``segments`` shooting segments of ``intervals /
+  segments`` control intervals each; a segment is integrated by RK4 with
+  ``substeps`` steps per interval, and all segments run at once (``vmap``);
+* the stage state is (segment start state, its first control node, horizon),
+  the stage controls are the segment's other control nodes, so the segments
+  are joined by continuity constraints and the Newton system stays block
+  tridiagonal;
+* control bounds and control-rate bounds hold at every control node, path
+  constraints at every node after the initial one (which is given, unless some
+  of its components are free); terminal constraints at the end;
+* every variable and constraint is divided by its scale.
+
+``data`` is any PyTree the user's functions read (model params, a wind, a
+target altitude); a batch of problems is a batch of ``data``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxflight.integrate import rk4_step
+from jaxflight.optimize._solver import StageProgram
+
+
+def _vector(value, n: int, name: str, default: float | None = None) -> np.ndarray:
+    if value is None:
+        if default is None:
+            raise ValueError(f"{name} is required")
+        value = default
+    array = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy() if np.ndim(value) == 0 else np.asarray(value, float)
+    if array.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},), got {array.shape}")
+    if np.any(np.isnan(array)):
+        raise ValueError(f"{name} holds NaN: {array.tolist()}")
+    return array
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Problem:
+    """An optimal-control problem (SI units throughout; see the module docstring).
+
+    Attributes:
+        dynamics: ``f(x, u, t, data) -> xdot``: x (n_state,), u (n_control,), t (s).
+        state_names, control_names: names (with units) of the state and control
+            components; their lengths fix ``n_state`` and ``n_control``.
+        initial_state: ``x0(data) -> (n_state,)``: the initial state (SI).
+        initial_free: components of the initial state left free (indices).
+        state_scale, control_scale: typical magnitudes (SI) of each component.
+        control_lower, control_upper: bounds on each control at every node (SI; +-inf: none).
+        control_rate_limit: bound on ``|du/dt|`` per control (SI per s; inf: none).
+        path: ``p(x, u, t, data) -> (n_path,)`` held within ``path_lower`` ..
+            ``path_upper`` at every node; ``path_names``, ``path_scale`` per row.
+        terminal: ``e(x, u, T, data) -> (n_terminal,)`` held at zero at the end
+            (``terminal_names``, ``terminal_scale`` per row).
+        running_cost: ``l(x, u, t, data) -> ()`` integrated over the horizon.
+        terminal_cost: ``m(x, u, T, data) -> ()`` at the end.
+        minimize_time: add the horizon ``T`` (s) to the cost.
+        cost_scale: typical magnitude of the cost.
+        horizon: fixed horizon (s), or None for a free one within ``horizon_bounds`` (s).
+        time_scale: typical horizon (s); also its initial guess when free.
+        intervals: number of control intervals N.
+        segments: number of shooting segments (divides N).
+        substeps: RK4 steps per control interval.
+        controls: ``"linear"`` (piecewise linear between nodes) or ``"constant"``.
+    """
+
+    dynamics: Callable
+    state_names: Sequence[str]
+    control_names: Sequence[str]
+    initial_state: Callable
+    state_scale: Any
+    control_scale: Any
+    time_scale: float
+    intervals: int
+    segments: int
+    substeps: int = 1
+    controls: str = "linear"
+    initial_free: Sequence[int] = ()
+    control_lower: Any = None
+    control_upper: Any = None
+    control_rate_limit: Any = None
+    path: Callable | None = None
+    path_names: Sequence[str] = ()
+    path_lower: Any = None
+    path_upper: Any = None
+    path_scale: Any = None
+    terminal: Callable | None = None
+    terminal_names: Sequence[str] = ()
+    terminal_scale: Any = None
+    running_cost: Callable | None = None
+    terminal_cost: Callable | None = None
+    minimize_time: bool = False
+    cost_scale: float = 1.0
+    horizon: float | None = None
+    horizon_bounds: tuple[float, float] = (0.0, np.inf)
+    name: str = "problem"
+
+    def __post_init__(self):
+        nx, nu = len(self.state_names), len(self.control_names)
+        if nx == 0 or nu == 0:
+            raise ValueError("a problem needs at least one state and one control (state_names, control_names)")
+        if self.controls not in ("linear", "constant"):
+            raise ValueError(f"controls must be 'linear' or 'constant', got {self.controls!r}")
+        for field in ("intervals", "segments", "substeps"):
+            value = getattr(self, field)
+            if not isinstance(value, (int, np.integer)) or value < 1:
+                raise ValueError(f"{field} must be a positive integer, got {value!r}")
+        if self.intervals % self.segments:
+            raise ValueError(f"segments ({self.segments}) must divide intervals ({self.intervals})")
+        set_ = object.__setattr__
+        set_(self, "state_scale", _vector(self.state_scale, nx, "state_scale"))
+        set_(self, "control_scale", _vector(self.control_scale, nu, "control_scale"))
+        for name in ("state_scale", "control_scale"):
+            if np.any(getattr(self, name) <= 0) or not np.all(np.isfinite(getattr(self, name))):
+                raise ValueError(f"{name} must be positive and finite, got {getattr(self, name).tolist()}")
+        set_(self, "control_lower", _vector(self.control_lower, nu, "control_lower", -np.inf))
+        set_(self, "control_upper", _vector(self.control_upper, nu, "control_upper", np.inf))
+        set_(self, "control_rate_limit", _vector(self.control_rate_limit, nu, "control_rate_limit", np.inf))
+        if np.any(self.control_lower > self.control_upper):
+            raise ValueError(
+                f"control bounds cross: lower {self.control_lower.tolist()} > upper {self.control_upper.tolist()}"
+            )
+        if np.any(self.control_rate_limit <= 0):
+            raise ValueError(f"control_rate_limit must be positive, got {self.control_rate_limit.tolist()}")
+        n_path = len(self.path_names)
+        if (self.path is None) != (n_path == 0):
+            raise ValueError("path and path_names go together: give both or neither")
+        set_(self, "path_lower", _vector(self.path_lower, n_path, "path_lower", -np.inf))
+        set_(self, "path_upper", _vector(self.path_upper, n_path, "path_upper", np.inf))
+        set_(self, "path_scale", _vector(self.path_scale, n_path, "path_scale", 1.0))
+        if np.any(self.path_lower > self.path_upper):
+            bad = [n for n, lo, hi in zip(self.path_names, self.path_lower, self.path_upper) if lo > hi]
+            raise ValueError(f"path bounds cross for {bad}")
+        n_term = len(self.terminal_names)
+        if (self.terminal is None) != (n_term == 0):
+            raise ValueError("terminal and terminal_names go together: give both or neither")
+        set_(self, "terminal_scale", _vector(self.terminal_scale, n_term, "terminal_scale", 1.0))
+        lo, hi = self.horizon_bounds
+        if self.horizon is None and not (0.0 <= lo < hi):
+            raise ValueError(f"horizon_bounds must satisfy 0 <= lower < upper, got {self.horizon_bounds}")
+        if self.horizon is not None and not self.horizon > 0:
+            raise ValueError(f"horizon must be positive (s), got {self.horizon}")
+        if not (self.minimize_time or self.running_cost or self.terminal_cost):
+            raise ValueError("the problem has no cost: set minimize_time, running_cost or terminal_cost")
+        free = tuple(int(i) for i in self.initial_free)
+        if any(not 0 <= i < nx for i in free):
+            raise ValueError(f"initial_free indices must lie in 0..{nx - 1}, got {free}")
+        set_(self, "initial_free", free)
+
+    @property
+    def n_state(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def n_control(self) -> int:
+        return len(self.control_names)
+
+    @property
+    def intervals_per_segment(self) -> int:
+        return self.intervals // self.segments
+
+
+BOUND_RELAXATION = 1e-8
+"""Every inequality is relaxed by this much (scaled units), as IPOPT's ``bound_relax_factor``:
+a bound that a terminal condition makes active (a ceiling equal to the final altitude) keeps
+a strictly interior slack."""
+
+
+def _trailing(a, like):
+    """The 1-D constant ``a`` shaped to broadcast over the last axis of ``like`` (explicitly: the
+    package runs with rank promotion raising)."""
+    return jnp.reshape(jnp.asarray(a, like.dtype), (1,) * (jnp.ndim(like) - 1) + (-1,))
+
+
+def _bound_rows(q, lower, upper, scale):
+    """``q`` (..., n) against finite bounds as rows ``<= 0``, divided by ``scale``, each relaxed by
+    :data:`BOUND_RELAXATION`."""
+    lo, hi = np.isfinite(lower), np.isfinite(upper)
+    rows = []
+    if lo.any():
+        ql = q[..., lo]
+        rows.append((_trailing(lower[lo], ql) - ql) / _trailing(scale[lo], ql))
+    if hi.any():
+        qh = q[..., hi]
+        rows.append((qh - _trailing(upper[hi], qh)) / _trailing(scale[hi], qh))
+    if not rows:
+        return jnp.zeros(q.shape[:-1] + (0,), q.dtype)
+    return jnp.concatenate(rows, axis=-1) - BOUND_RELAXATION
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Transcription:
+    """A problem's multiple-shooting program and the maps between it and SI quantities."""
+
+    problem: Problem
+    program: StageProgram
+
+    def unpack(self, s, c):
+        """Stage variables to (node controls (N+1, nu), segment start states (S+1, nx), T (s)), SI."""
+        p = self.problem
+        nx, nu, L = p.n_state, p.n_control, p.intervals_per_segment
+        first = s[:-1, nx : nx + nu][:, None, :]
+        rest = c.reshape(c.shape[0], L, nu)
+        nodes = jnp.concatenate([first, rest[:, :-1]], axis=1).reshape(-1, nu)
+        nodes = jnp.concatenate([nodes, s[-1:, nx : nx + nu]], axis=0)
+        starts = s[:, :nx]
+        return nodes * _trailing(p.control_scale, nodes), starts * _trailing(p.state_scale, starts), s[-1, -1] * p.time_scale
+
+    def pack(self, node_states, node_controls, horizon):
+        """SI node states (N+1, nx), node controls (N+1, nu) and horizon (s) to stage variables."""
+        p = self.problem
+        L = p.intervals_per_segment
+        xs = jnp.asarray(node_states)[::L]
+        xs = xs / _trailing(p.state_scale, xs)
+        us = jnp.asarray(node_controls)
+        us = us / _trailing(p.control_scale, us)
+        tau = jnp.full((xs.shape[0], 1), horizon / p.time_scale, xs.dtype)
+        s = jnp.concatenate([xs, us[::L], tau], axis=1)
+        c = us[1:].reshape(p.segments, L, -1)[:, :, :].reshape(p.segments, -1)
+        return s, c
+
+
+def segment_rollout(problem: Problem, k, x0, u_nodes, horizon, data):
+    """Integrate segment ``k`` from ``x0`` (SI) with node controls ``u_nodes`` (L+1, nu; SI) over
+    horizon ``horizon`` (s). Returns (end state, states at the segment's nodes (L+1, nx),
+    running cost)."""
+    p = problem
+    L, M = p.intervals_per_segment, p.substeps
+    h_int = horizon / p.intervals
+    dt = h_int / M
+    linear = p.controls == "linear"
+    running = p.running_cost
+
+    def field(t_local, y, ua, ub, t0):
+        xx, _ = y
+        u = ua + (t_local / h_int) * (ub - ua) if linear else ua
+        t = t0 + t_local
+        cost = running(xx, u, t, data) if running is not None else jnp.zeros((), xx.dtype)
+        return p.dynamics(xx, u, t, data), cost
+
+    def substep(y, i):
+        # one scan over all L * M steps (one loop to differentiate, not two nested ones)
+        j, m = i // M, i % M
+        ua, ub = u_nodes[j], u_nodes[j + 1]
+        y = rk4_step(lambda tt, yy: field(tt, yy, ua, ub, (k * L + j) * h_int), m * dt, y, dt)
+        return y, y[0]
+
+    (x_end, J), every = jax.lax.scan(substep, (x0, jnp.zeros((), x0.dtype)), jnp.arange(L * M))
+    states = every[M - 1 :: M]
+    return x_end, jnp.concatenate([x0[None], states], axis=0), J
+
+
+def transcribe(problem: Problem) -> Transcription:
+    """The stage-structured program of ``problem`` (see the module docstring)."""
+    p = problem
+    nx, nu, L, N = p.n_state, p.n_control, p.intervals_per_segment, p.intervals
+    xs, us, Ts = p.state_scale, p.control_scale, p.time_scale
+    rate_scale = np.where(np.isfinite(p.control_rate_limit), p.control_rate_limit, 1.0)
+    fixed = np.array([i for i in range(nx) if i not in p.initial_free], dtype=int)
+
+    def node_rows(x, u, t, data, given=None):
+        """Control bounds and path constraints at nodes; the path rows of the node ``given`` (the
+        initial state, which is not optimised) are held at -1."""
+        rows = [_bound_rows(u, p.control_lower, p.control_upper, us)]
+        if p.path is not None:
+            q = jax.vmap(p.path, in_axes=(0, 0, 0, None))(x, u, t, data)
+            path_rows = _bound_rows(q, p.path_lower, p.path_upper, p.path_scale)
+            if given is not None:
+                path_rows = jnp.where(given[:, None], -1.0, path_rows)
+            rows.append(path_rows)
+        return jnp.concatenate(rows, axis=-1)
+
+    def stage(k, v, data):
+        s, c = v[: nx + nu + 1], v[nx + nu + 1 :]
+        x0 = s[:nx] * xs
+        u_nodes = jnp.concatenate([s[nx : nx + nu][None], c.reshape(L, nu)], axis=0) * us[None]
+        T = s[-1] * Ts
+        x_end, states, J = segment_rollout(p, k, x0, u_nodes, T, data)
+        t_nodes = (k * L + jnp.arange(L)) * (T / N)
+        given = (k == 0) & (jnp.arange(L) == 0) if not p.initial_free else None
+        g = [node_rows(states[:-1], u_nodes[:-1], t_nodes, data, given).ravel()]
+        if np.isfinite(p.control_rate_limit).any():
+            rate = (u_nodes[1:] - u_nodes[:-1]) / (T / N)
+            g.append(_bound_rows(rate, -p.control_rate_limit, p.control_rate_limit, rate_scale).ravel())
+        s_next = jnp.concatenate([x_end / xs, c[-nu:], s[-1:]])
+        return s_next, jnp.concatenate(g), J / p.cost_scale
+
+    def terminal(s, data):
+        x, u, T = s[:nx] * xs, s[nx : nx + nu] * us, s[-1] * Ts
+        e = p.terminal(x, u, T, data) / p.terminal_scale if p.terminal is not None else jnp.zeros((0,), s.dtype)
+        g = [node_rows(x[None], u[None], T[None], data).ravel()]
+        if p.horizon is None:
+            g.append(_bound_rows(T[None], np.array([p.horizon_bounds[0]]), np.array([p.horizon_bounds[1]]), np.array([Ts])))
+        cost = jnp.zeros((), s.dtype)
+        if p.minimize_time:
+            cost = cost + T
+        if p.terminal_cost is not None:
+            cost = cost + p.terminal_cost(x, u, T, data)
+        return e, jnp.concatenate(g), cost / p.cost_scale
+
+    def initial(s, data):
+        x0 = jnp.asarray(p.initial_state(data), s.dtype)
+        r = [s[fixed] - x0[fixed] / xs[fixed]]
+        if p.horizon is not None:
+            r.append(s[-1:] - p.horizon / Ts)
+        return jnp.concatenate(r)
+
+    program = StageProgram(stage, terminal, initial, p.segments, nx + nu + 1, L * nu)
+    return Transcription(problem, program)

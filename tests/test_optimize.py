@@ -1,0 +1,215 @@
+"""jaxflight.optimize: the multiple-shooting transcription and the interior-point solver.
+
+The oracle is the brachistochrone, whose minimum time has a closed form (the cycloid through
+both end points, solved here by bisection on its parameter): independent of the solver.
+"""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxflight import optimize
+from jaxflight.optimize import _solver
+
+G = 9.80665
+X_F, Y_F = 10.0, -5.0
+
+
+def _dynamics(x, u, t, data):
+    theta, v = u[0], x[2]
+    return jnp.stack([v * jnp.sin(theta), -v * jnp.cos(theta), G * jnp.cos(theta)])
+
+
+TARGET = jnp.asarray([X_F, Y_F])
+
+
+def brachistochrone(intervals=60, segments=12, **kw) -> optimize.Problem:
+    """Fastest descent from rest at the origin to the point ``data`` (x, y) (m)."""
+    args = dict(
+        dynamics=_dynamics, state_names=["x (m)", "y (m)", "v (m/s)"], control_names=["theta (rad)"],
+        initial_state=lambda data: jnp.zeros(3), state_scale=[10.0, 10.0, 10.0], control_scale=[1.0], time_scale=2.0,
+        intervals=intervals, segments=segments, control_lower=[0.0], control_upper=[np.pi],
+        terminal=lambda x, u, T, data: x[:2] - data, terminal_names=["x (m)", "y (m)"], terminal_scale=[10.0, 10.0],
+        minimize_time=True, name="brachistochrone",
+    )  # fmt: skip
+    args.update(kw)
+    return optimize.Problem(**args)
+
+
+def cycloid(x_f, y_f):
+    """Minimum descent time from rest at the origin to (x_f, y_f < 0) and the radius R of the
+    cycloid x = R (p - sin p), y = -R (1 - cos p) through the end point (p = t sqrt(g / R)), its
+    parameter found by bisection."""
+    lo, hi = 1e-9, 2.0 * np.pi - 1e-9
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if (mid - np.sin(mid)) / (1.0 - np.cos(mid)) < x_f / -y_f:
+            lo = mid
+        else:
+            hi = mid
+    radius = x_f / (lo - np.sin(lo))
+    return lo * np.sqrt(radius / G), radius
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return brachistochrone()
+
+
+@pytest.fixture(scope="module")
+def solution(problem):
+    guess = optimize.guess_linear(problem, TARGET, [X_F, Y_F, 10.0], [1.0], 2.0)
+    return optimize.solve(problem, guess, TARGET, progress=False)
+
+
+def test_brachistochrone_matches_the_cycloid(solution):
+    assert solution.status == optimize.SolveStatus.CONVERGED, solution.message()
+    assert solution.max_violation < 1e-7
+    # 60 RK4 intervals: the discretisation error is far below this
+    time, radius = cycloid(X_F, Y_F)
+    assert solution.horizon == pytest.approx(time, rel=1e-6)
+    # the optimal path ends where asked, starting at rest
+    np.testing.assert_allclose(solution.states[-1, :2], [X_F, Y_F], atol=1e-6)
+    np.testing.assert_allclose(solution.states[0], 0.0, atol=1e-12)
+    # the speed is sqrt(2 g |y|) (energy); on the cycloid the path angle from the vertical is
+    # p / 2, so theta turns at sqrt(g / R) / 2 (away from the start, where v = 0 leaves theta free)
+    np.testing.assert_allclose(solution.states[:, 2], np.sqrt(2.0 * G * -solution.states[:, 1]), rtol=1e-5, atol=1e-5)
+    rate = np.diff(solution.controls[:, 0]) / np.diff(solution.time)
+    np.testing.assert_allclose(rate[5:-5], 0.5 * np.sqrt(G / radius), rtol=1e-4)
+
+
+def test_history_and_message(solution):
+    h = solution.history
+    assert len(h["objective"]) == solution.iterations
+    assert np.all(np.isfinite(h["max_violation"]))
+    assert h["max_violation"][-1] < h["max_violation"][0]
+    assert "converged" in solution.message()
+
+
+def test_stage_jacobians_match_finite_differences(problem):
+    tr = optimize.transcribe(problem)
+    guess = optimize.guess_linear(problem, TARGET, [X_F, Y_F, 10.0], [1.0], 2.0)
+    s, c = tr.pack(*guess)
+    v = jnp.concatenate([s[3], c[3]]) + 0.01 * jnp.sin(jnp.arange(s.shape[1] + c.shape[1]))
+
+    def outputs(vv):
+        s_next, g, cost = tr.program.stage(3, vv, TARGET)
+        return jnp.concatenate([s_next, g, cost[None]])
+
+    value, jacobian = _solver._value_and_jacobian(outputs, v)
+    h = 1e-6
+    fd = np.stack([(outputs(v.at[i].add(h)) - outputs(v.at[i].add(-h))) / (2 * h) for i in range(v.shape[0])], axis=1)
+    np.testing.assert_allclose(value, outputs(v), rtol=0, atol=0)
+    np.testing.assert_allclose(jacobian, fd, rtol=1e-6, atol=1e-8)
+
+
+def test_block_newton_step_equals_a_dense_solve(problem):
+    """The stage-wise elimination solves the same KKT system as a dense solve of it."""
+    tr = optimize.transcribe(brachistochrone(intervals=8, segments=4))
+    program = tr.program
+    guess = optimize.guess_linear(tr.problem, TARGET, [X_F, Y_F, 10.0], [1.0], 2.0)
+    s, c = tr.pack(*guess)
+    state = _solver.initial_state(program, s, c, TARGET, _solver.Options())
+    out, jac, hess, outT, jacT, hessT, r0, C0 = _solver._derivatives(program, state.x, TARGET)
+    ng, ne = state.x.sig.shape[1], state.x.lamT.shape[0]
+    (s_next, g, _, e, _, _), (A, Gm, dl, E, GT, dlT) = _solver._split(program, out, jac, outT, jacT, ng, ne)
+    rng = np.random.default_rng(0)
+    S, ns, nv = A.shape[0], program.n_state, A.shape[2]
+    Q = np.stack([m @ m.T + np.eye(nv) for m in rng.normal(size=(S, nv, nv))])
+    QT = np.eye(ns) * 2.0
+    q, qT = rng.normal(size=(S, nv)), rng.normal(size=ns)
+    d = np.asarray(s_next - s[1:])
+    (dv, dsS, dlam0, dlam, dlamT), (pos, neg) = _solver._solve_blocks(program, Q, q, A, d, QT, qT, E, e, C0, r0)
+    # the dense system over z = (v_0 .. v_{S-1}, s_S) and the multipliers (r0, dynamics, terminal)
+    nz = S * nv + ns
+    H = np.zeros((nz, nz))
+    rhs = np.zeros(nz)
+    for k in range(S):
+        H[k * nv : (k + 1) * nv, k * nv : (k + 1) * nv] = Q[k]
+        rhs[k * nv : (k + 1) * nv] = q[k]
+    H[S * nv :, S * nv :] = QT
+    rhs[S * nv :] = qT
+    rows = [np.concatenate([np.asarray(C0), np.zeros((C0.shape[0], nz - ns))], axis=1)]
+    for k in range(S):
+        row = np.zeros((ns, nz))
+        row[:, k * nv : (k + 1) * nv] = A[k]
+        row[:, (k + 1) * nv : (k + 1) * nv + ns] -= np.eye(ns)
+        rows.append(row)
+    rows.append(np.concatenate([np.zeros((ne, nz - ns)), np.asarray(E)], axis=1))
+    J = np.concatenate(rows)
+    K = np.block([[H, J.T], [J, np.zeros((J.shape[0], J.shape[0]))]])
+    sol = np.linalg.solve(K, -np.concatenate([rhs, np.asarray(r0), d.ravel(), np.asarray(e)]))
+    np.testing.assert_allclose(np.concatenate([np.ravel(dv), dsS]), sol[:nz], rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(np.concatenate([dlam0, np.ravel(dlam), dlamT]), sol[nz:], rtol=1e-9, atol=1e-10)
+    eig = np.linalg.eigvalsh(K)
+    assert (int(pos), int(neg)) == (int(np.sum(eig > 0)), int(np.sum(eig < 0)))
+
+
+def test_an_unreachable_target_is_not_reported_as_solved(problem):
+    """From rest no path rises: a target above the start is infeasible."""
+    target = jnp.asarray([10.0, 2.0])
+    guess = optimize.guess_linear(problem, target, [10.0, 2.0, 5.0], [1.0], 2.0)
+    sol = optimize.solve(problem, guess, target, options=optimize.Options(max_iter=60), progress=False)
+    assert sol.status in (optimize.SolveStatus.INFEASIBLE, optimize.SolveStatus.ITERATION_LIMIT)
+    assert sol.max_violation > 1e-3
+    assert "most violated" in sol.message()
+    assert np.all(np.isfinite(sol.states))
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        ({"control_lower": [1.0], "control_upper": [0.0]}, "control bounds cross"),
+        ({"segments": 7}, "must divide intervals"),
+        ({"state_scale": [10.0, 0.0, 1.0]}, "state_scale must be positive"),
+        ({"state_scale": [1.0, 1.0]}, r"state_scale must have shape \(3,\)"),
+        ({"controls": "cubic"}, "controls must be 'linear' or 'constant'"),
+        ({"minimize_time": False}, "has no cost"),
+        ({"horizon_bounds": (10.0, 1.0)}, "horizon_bounds"),
+    ],
+)
+def test_malformed_problems_are_refused_at_construction(change, match):
+    kw = dict(intervals=60, segments=12)
+    kw.update(change)
+    intervals, segments = kw.pop("intervals"), kw.pop("segments")
+    with pytest.raises(ValueError, match=match):
+        if "minimize_time" in kw:
+            optimize.Problem(
+                dynamics=_dynamics, state_names=["x", "y", "v"], control_names=["theta"], initial_state=lambda d: jnp.zeros(3),
+                state_scale=[1.0] * 3, control_scale=[1.0], time_scale=1.0, intervals=intervals, segments=segments,
+            )  # fmt: skip
+        else:
+            brachistochrone(intervals=intervals, segments=segments, **kw)
+
+
+def test_bad_guesses_are_refused(problem):
+    states, controls, T = optimize.guess_linear(problem, TARGET, [X_F, Y_F, 10.0], [1.0], 2.0)
+    with pytest.raises(ValueError, match="guess states must have shape"):
+        optimize.solve(problem, (states[:-1], controls, T), TARGET, progress=False)
+    with pytest.raises(ValueError, match="NaN or inf"):
+        optimize.solve(problem, (states.at[3, 1].set(jnp.nan), controls, T), TARGET, progress=False)
+
+
+def test_a_killed_solve_resumes_from_its_checkpoint(problem, solution, tmp_path):
+    path = tmp_path / "solve.npz"
+    guess = optimize.guess_linear(problem, TARGET, [X_F, Y_F, 10.0], [1.0], 2.0)
+    tr, fns = optimize._driver._compiled(problem)
+    # run 5 iterations and leave their checkpoint, as a killed solve would
+    s, c = tr.pack(*guess)
+    state = fns["chunk"](fns["start"](s, c, TARGET, optimize.Options()), TARGET, optimize.Options(), jnp.asarray(5))
+    optimize._driver._save_checkpoint(path, state)
+    resumed = optimize.solve(problem, guess, TARGET, progress=False, checkpoint=path)
+    assert resumed.status == optimize.SolveStatus.CONVERGED
+    assert resumed.iterations == solution.iterations  # neither lost nor repeated
+    assert resumed.horizon == pytest.approx(solution.horizon, rel=1e-12)
+    assert not path.exists()
+
+
+def test_a_batch_of_problems_in_one_call(problem, solution):
+    targets = jnp.asarray([[X_F, Y_F], [8.0, -6.0]])
+    guesses = [optimize.guess_linear(problem, t, [t[0], t[1], 10.0], [1.0], 2.0) for t in targets]
+    batched = tuple(jnp.stack([g[i] for g in guesses]) for i in range(2)) + (jnp.asarray([2.0, 2.0]),)
+    sols = optimize.solve_batch(problem, batched, targets, progress=False)
+    assert [s.status for s in sols] == [optimize.SolveStatus.CONVERGED] * 2
+    assert sols[0].horizon == pytest.approx(solution.horizon, rel=1e-8)  # the batch solves each problem as alone
+    assert sols[1].horizon == pytest.approx(cycloid(8.0, -6.0)[0], rel=1e-6)
