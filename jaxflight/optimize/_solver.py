@@ -12,9 +12,8 @@ is solved as IPOPT does in outline (Waechter & Biegler, Math. Prog. 106, 2006):
 slacks on the inequalities, a log barrier whose weight mu falls as each barrier
 problem is solved, Newton steps on the perturbed KKT conditions with IPOPT's
 inertia correction, least-squares initial multipliers and the
-fraction-to-the-boundary rule; the line search backtracks on the barrier
-problem's augmented Lagrangian, the multipliers moving with the step (as SNOPT's
-merit function does). What is particular here:
+fraction-to-the-boundary rule and IPOPT's filter line search (without its
+second-order correction and restoration phase). What is particular here:
 
 * the Newton system is block tridiagonal in the stages and is solved by block
   elimination over the stages (a ``lax.scan``; one small LU per stage), so an
@@ -121,12 +120,27 @@ class History(NamedTuple):
     """The largest step the fraction-to-the-boundary rule allowed."""
 
 
+FILTER_SIZE = 64
+"""Entries the line-search filter holds (the oldest is replaced when it is full)."""
+
+
+class Filter(NamedTuple):
+    """IPOPT's line-search filter: pairs (constraint violation, barrier objective) that a trial
+    point must not be dominated by, and the violation's upper and switching limits."""
+
+    theta: jnp.ndarray
+    phi: jnp.ndarray
+    next: jnp.ndarray
+    theta_max: jnp.ndarray
+    theta_min: jnp.ndarray
+
+
 class SolverState(NamedTuple):
     x: Iterate
     mu: jnp.ndarray
     delta: jnp.ndarray
     """The Hessian regularisation of the last iteration (0: none was needed)."""
-    rho: jnp.ndarray
+    filter: Filter
     iteration: jnp.ndarray
     status: jnp.ndarray
     history: History
@@ -332,7 +346,10 @@ def initial_state(program: StageProgram, s, c, data, options: Options) -> Solver
     )  # fmt: skip
     nan = jnp.full((options.max_iter,), jnp.nan, s.dtype)
     return SolverState(
-        x=x, mu=mu, delta=jnp.zeros((), s.dtype), rho=jnp.asarray(1.0, s.dtype), iteration=jnp.asarray(0), status=jnp.asarray(int(SolveStatus.RUNNING)),
+        x=x, mu=mu, delta=jnp.zeros((), s.dtype),
+        filter=Filter(jnp.full((FILTER_SIZE,), jnp.inf, s.dtype), jnp.full((FILTER_SIZE,), jnp.inf, s.dtype), jnp.asarray(0),
+                      jnp.asarray(jnp.nan, s.dtype), jnp.asarray(jnp.nan, s.dtype)),
+        iteration=jnp.asarray(0), status=jnp.asarray(int(SolveStatus.RUNNING)),
         history=History(nan, nan, nan, nan, nan, nan, nan, nan, nan),
     )  # fmt: skip
 
@@ -351,7 +368,7 @@ def _errors(program, x, ev, grad, gradT, mu):
 
 
 def _iterate(program: StageProgram, data, options: Options, state: SolverState) -> SolverState:
-    x, mu, rho = state.x, state.mu, state.rho
+    x, mu = state.x, state.mu
     ns = program.n_state
     ng, ne = x.sig.shape[1], x.lamT.shape[0]
     out, jac, hess, outT, jacT, hessT, r0, C0 = _derivatives(program, x, data)
@@ -418,7 +435,6 @@ def _iterate(program: StageProgram, data, options: Options, state: SolverState) 
     delta, _, (dv, dsS, dlam0, dlam, dlamT), inertia_ok, _, _ = jax.lax.while_loop(
         try_more, more, (zero, zero, step0, ok0, singular0, 0)
     )
-    Q, QT = Q0 + delta * eye_v[None], QT0 + delta * eye_s
     ds = jnp.concatenate([dv[:, :ns], dsS[None]], axis=0)
     dc = dv[:, ns:]
     dsig = -(g + x.sig) - jnp.einsum("kgi,ki->kg", G, dv)
@@ -429,46 +445,59 @@ def _iterate(program: StageProgram, data, options: Options, state: SolverState) 
     alpha_max = jnp.minimum(_max_step(x.sig, dsig, tau), _max_step(x.sigT, dsigT, tau))
     alpha_dual = jnp.minimum(_max_step(x.nu, dnu, tau), _max_step(x.nuT, dnuT, tau))
 
-    # merit: the augmented Lagrangian of the barrier problem, the multipliers moving with the
-    # step (as SNOPT does): unlike an l1 penalty it accepts full Newton steps near a solution
-    # (no Maratos effect)
+    # the filter line search of IPOPT (Waechter & Biegler 2006, section 2.3): a trial point is
+    # accepted if it improves the constraint violation theta or the barrier objective phi
+    # enough and no earlier pair (theta, phi) in the filter dominates it; where the violation
+    # is small and the step is a descent direction, it must instead satisfy Armijo on phi
     eq0, in0 = _equalities(ev, x.s), _inequality_residual(ev, x)
-    y_eq, dy_eq = jnp.concatenate([x.lam0, x.lam.ravel(), x.lamT]), jnp.concatenate([dlam0, dlam.ravel(), dlamT])
-    y_in, dy_in = jnp.concatenate([x.nu.ravel(), x.nuT]), jnp.concatenate([dnu.ravel(), dnuT])
-    viol2 = eq0 @ eq0 + in0 @ in0
-    dgrad = jnp.sum(dl * dv) + dlT @ dsS - mu * (jnp.sum(dsig / x.sig) + jnp.sum(dsigT / x.sigT))
-    slope_free = dgrad + (dy_eq - y_eq) @ eq0 + (dy_in - y_in) @ in0
-    curvature = jnp.einsum("ki,kij,kj->", dv, Q, dv) + dsS @ QT @ dsS
-    rho_needed = (slope_free + 0.5 * jnp.maximum(curvature, 0.0)) / jnp.maximum(viol2, 1e-300)
-    rho = jnp.where(viol2 > 0, jnp.maximum(rho, jnp.minimum(2.0 * rho_needed, 1e12)), rho)
-    rho = jnp.maximum(rho, 1e-6)
+    theta0 = _l1(eq0, in0)
+    phi0 = f0 - mu * (jnp.sum(jnp.log(x.sig)) + jnp.sum(jnp.log(x.sigT)))
+    dphi = jnp.sum(dl * dv) + dlT @ dsS - mu * (jnp.sum(dsig / x.sig) + jnp.sum(dsigT / x.sigT))
+    flt = state.filter
+    reset = barrier_done | (state.iteration <= 1)  # a new barrier problem starts a new filter
+    f_theta = jnp.where(reset, jnp.inf, flt.theta)
+    f_phi = jnp.where(reset, jnp.inf, flt.phi)
+    theta_max = jnp.where(jnp.isnan(flt.theta_max), 1e4 * jnp.maximum(1.0, theta0), flt.theta_max)
+    theta_min = jnp.where(jnp.isnan(flt.theta_min), 1e-4 * jnp.maximum(1.0, theta0), flt.theta_min)
 
-    def merit(alpha):
+    def measures(alpha):
         s, c = x.s + alpha * ds, x.c + alpha * dc
         sig, sigT = x.sig + alpha * dsig, x.sigT + alpha * dsigT
         evt = _evaluate(program, s, c, data)
-        eq, ineq = _equalities(evt, s), _inequality_residual(evt, x._replace(sig=sig, sigT=sigT))
-        barrier = -mu * (jnp.sum(jnp.log(sig)) + jnp.sum(jnp.log(sigT)))
-        value = (
-            _objective(evt) + barrier + (y_eq + alpha * dy_eq) @ eq + (y_in + alpha * dy_in) @ ineq
-            + 0.5 * rho * (eq @ eq + ineq @ ineq)
-        )  # fmt: skip
-        return jnp.where(jnp.isfinite(value), value, jnp.inf)
+        theta = _l1(_equalities(evt, s), _inequality_residual(evt, x._replace(sig=sig, sigT=sigT)))
+        phi = _objective(evt) - mu * (jnp.sum(jnp.log(sig)) + jnp.sum(jnp.log(sigT)))
+        bad = ~(jnp.isfinite(theta) & jnp.isfinite(phi))
+        return jnp.where(bad, jnp.inf, theta), jnp.where(bad, jnp.inf, phi)
 
-    phi0 = f0 - mu * (jnp.sum(jnp.log(x.sig)) + jnp.sum(jnp.log(x.sigT))) + y_eq @ eq0 + y_in @ in0 + 0.5 * rho * viol2
-    slope = slope_free - rho * viol2
-    trial = merit
+    f_type = (dphi < 0) & (theta0 <= theta_min)
+
+    def acceptable(alpha):
+        theta, phi = measures(alpha)
+        dominated = jnp.any((theta >= f_theta) & (phi >= f_phi))
+        switching = f_type & (alpha * (-dphi) ** 2.3 > theta0**1.1)
+        armijo = phi <= phi0 + 1e-4 * alpha * dphi
+        better = (theta <= (1.0 - 1e-5) * theta0) | (phi <= phi0 - 1e-8 * theta0)
+        ok = jnp.isfinite(phi) & (theta <= theta_max) & ~dominated & jnp.where(switching, armijo, better)
+        return ok, switching & armijo
 
     def ls_cond(carry):
-        alpha, phi, n = carry
-        return (phi > phi0 + 1e-4 * alpha * jnp.minimum(slope, 0.0)) & (n < 40)
+        return ~carry[1] & (carry[3] < 40)
 
     def ls_body(carry):
-        alpha, _, n = carry
+        alpha, _, _, n = carry
         alpha = 0.5 * alpha
-        return alpha, trial(alpha), n + 1
+        ok, armijo_step = acceptable(alpha)
+        return alpha, ok, armijo_step, n + 1
 
-    alpha, _, _ = jax.lax.while_loop(ls_cond, ls_body, (alpha_max, trial(alpha_max), 0))
+    ok_first, armijo_first = acceptable(alpha_max)
+    alpha, _, armijo_step, _ = jax.lax.while_loop(ls_cond, ls_body, (alpha_max, ok_first, armijo_first, 0))
+    grow = ~armijo_step  # an h-type step (or a failed search) adds the current point to the filter
+    slot = flt.next % FILTER_SIZE
+    new_filter = Filter(
+        theta=jnp.where(grow, f_theta.at[slot].set((1.0 - 1e-5) * theta0), f_theta),
+        phi=jnp.where(grow, f_phi.at[slot].set(phi0 - 1e-8 * theta0), f_phi),
+        next=flt.next + jnp.where(grow, 1, 0), theta_max=theta_max, theta_min=theta_min,
+    )  # fmt: skip
 
     sig_new = x.sig + alpha * dsig
     sigT_new = x.sigT + alpha * dsigT
@@ -509,7 +538,7 @@ def _iterate(program: StageProgram, data, options: Options, state: SolverState) 
     x_out = jax.tree.map(lambda a, b: jnp.where(first_iteration & finite, a, b), x_init, x_out)
     status = jnp.where(first_iteration & finite, int(SolveStatus.RUNNING), status)
     keep = keep & ~(first_iteration & finite)
-    return SolverState(x=x_out, mu=mu, delta=delta, rho=rho, iteration=i + jnp.where(keep, 0, 1), status=status, history=history)
+    return SolverState(x=x_out, mu=mu, delta=delta, filter=new_filter, iteration=i + jnp.where(keep, 0, 1), status=status, history=history)
 
 
 def advance(program: StageProgram, data, options: Options, state: SolverState, n_iterations) -> SolverState:
