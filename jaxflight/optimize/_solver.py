@@ -183,6 +183,20 @@ def _value_and_jacobian(fn, v):
     return value, columns
 
 
+def _jacobian_and_hessian(outputs, multipliers, v):
+    """``outputs(v)``, its Jacobian and the Hessian of ``multipliers @ outputs(v)``, in one
+    forward-over-reverse pass (the Jacobian is the tangent of the primal outputs, so it needs
+    no pass of its own)."""
+
+    def value_and_gradient(vv):
+        out, pullback = jax.vjp(outputs, vv)
+        return out, pullback(multipliers)[0]
+
+    basis = jnp.eye(v.shape[0], dtype=v.dtype)
+    (out, _), (jac, hess) = jax.vmap(lambda t: jax.jvp(value_and_gradient, (v,), (t,)), out_axes=(None, 1))(basis)
+    return out, jac, hess
+
+
 def _derivatives(program: StageProgram, x: Iterate, data):
     """Values, Jacobians and Lagrangian Hessians of every stage and of the terminal stage."""
     S = program.n_stages
@@ -194,12 +208,8 @@ def _derivatives(program: StageProgram, x: Iterate, data):
             s_next, g, cost = program.stage(k, vv, data)
             return jnp.concatenate([s_next, g, cost[None]])
 
-        def lagrangian(vv):
-            s_next, g, cost = program.stage(k, vv, data)
-            return cost + lam_k @ s_next + nu_k @ g
-
-        out, jac = _value_and_jacobian(outputs, vk)
-        return out, jac, jax.hessian(lagrangian)(vk)
+        multipliers = jnp.concatenate([lam_k, nu_k, jnp.ones((1,), vk.dtype)])
+        return _jacobian_and_hessian(outputs, multipliers, vk)
 
     out, jac, hess = jax.vmap(stage_all)(ks, v, x.lam, x.nu)
 
@@ -208,12 +218,7 @@ def _derivatives(program: StageProgram, x: Iterate, data):
             e, g, cost = program.terminal(ss, data)
             return jnp.concatenate([e, g, cost[None]])
 
-        def lagrangian(ss):
-            e, g, cost = program.terminal(ss, data)
-            return cost + x.lamT @ e + x.nuT @ g
-
-        out, jac = _value_and_jacobian(outputs, sS)
-        return out, jac, jax.hessian(lagrangian)(sS)
+        return _jacobian_and_hessian(outputs, jnp.concatenate([x.lamT, x.nuT, jnp.ones((1,), sS.dtype)]), sS)
 
     outT, jacT, hessT = terminal_all(x.s[-1])
     r0 = program.initial(x.s[0], data)
@@ -398,43 +403,49 @@ def _iterate(program: StageProgram, data, options: Options, state: SolverState) 
     n_dual = r0.shape[0] + d.size + e.shape[0]
     eye_v, eye_s = jnp.eye(Q0.shape[1], dtype=Q0.dtype), jnp.eye(ns, dtype=Q0.dtype)
 
+    # iteration 0 only estimates the equality multipliers, by least squares as IPOPT does:
+    # [[I, J^T], [J, 0]] [w, lam] = [-(grad f + J_g^T nu), 0]; the same elimination solves it
+    first_iteration = state.iteration == 0
+
+    def at_start(ls, newton_value):
+        return jnp.where(first_iteration, ls, newton_value)
+
+    Q_sys = at_start(jnp.broadcast_to(eye_v, Q0.shape), Q0)
+    QT_sys = at_start(eye_s, QT0)
+    q_sys = at_start(dl + jnp.einsum("kgi,kg->ki", G, x.nu), q)
+    qT_sys = at_start(dlT + GT.T @ x.nuT, qT)
+    d_sys, e_sys, r0_sys = at_start(0.0 * d, d), at_start(0.0 * e, e), at_start(0.0 * r0, r0)
+
     def newton(delta, delta_c):
         step, (positive, negative) = _solve_blocks(
-            program, Q0 + delta * eye_v[None], q, A, d, QT0 + delta * eye_s, qT, E, e, C0, r0, delta_c
-        )
+            program, Q_sys + delta * eye_v[None], q_sys, A, d_sys, QT_sys + delta * eye_s, qT_sys, E, e_sys, C0, r0_sys,
+            delta_c,
+        )  # fmt: skip
         ok = (positive == n_primal) & (negative == n_dual)
         return step, ok, positive + negative < n_primal + n_dual
 
     # IPOPT's inertia correction: no regularisation if the Newton matrix has the inertia of a
     # minimum (n_primal positive, n_dual negative eigenvalues); else the smallest delta tried,
-    # and a small delta_c on the constraints once a zero eigenvalue shows them rank deficient
+    # and a small delta_c on the constraints once a zero eigenvalue shows them rank deficient.
+    # One loop with one call of the elimination (each call site is compiled anew).
     def try_more(carry):
         return ~carry[3] & (carry[5] < 30)
 
     def more(carry):
         delta, delta_c, _, _, singular, n = carry
         first = jnp.where(state.delta > 0, jnp.maximum(1e-20, state.delta / 3.0), options.regularization_init)
-        delta = jnp.where(n == 0, first, delta * jnp.where(state.delta > 0, 8.0, 100.0))
+        delta = jnp.where(n == 0, 0.0, jnp.where(n == 1, first, delta * jnp.where(state.delta > 0, 8.0, 100.0)))
         delta_c = jnp.where(singular, 1e-8 * mu**0.25, delta_c)
         step, ok, singular = newton(delta, delta_c)
         return delta, delta_c, step, ok, singular, n + 1
 
-    # iteration 0 only estimates the equality multipliers, by least squares as IPOPT does:
-    # [[I, J^T], [J, 0]] [w, lam] = [-(grad f + J_g^T nu), 0]
-    eye_stack = jnp.broadcast_to(eye_v, Q0.shape)
-    zero_q = dl + jnp.einsum("kgi,kg->ki", G, x.nu)
-    zero_qT = dlT + GT.T @ x.nuT
-    (_, _, lam0_ls, lam_ls, lamT_ls), _ = _solve_blocks(
-        program, eye_stack, zero_q, A, jnp.zeros_like(d), eye_s, zero_qT, E, jnp.zeros_like(e), C0, jnp.zeros_like(r0)
-    )
-    ls_ok = jnp.maximum(jnp.max(jnp.abs(lam_ls)), jnp.maximum(jnp.max(jnp.abs(lam0_ls), initial=0.0), jnp.max(jnp.abs(lamT_ls), initial=0.0))) <= 1e3
-    first_iteration = state.iteration == 0
-
     zero = jnp.zeros((), Q0.dtype)
-    step0, ok0, singular0 = newton(zero, zero)
+    no_step = (jnp.zeros_like(q), jnp.zeros_like(qT), jnp.zeros_like(r0), jnp.zeros_like(d), jnp.zeros_like(e))
     delta, _, (dv, dsS, dlam0, dlam, dlamT), inertia_ok, _, _ = jax.lax.while_loop(
-        try_more, more, (zero, zero, step0, ok0, singular0, 0)
+        try_more, more, (zero, zero, no_step, jnp.asarray(False), jnp.asarray(False), 0)
     )
+    lam0_ls, lam_ls, lamT_ls = dlam0, dlam, dlamT  # at iteration 0, where the multipliers are zero
+    ls_ok = jnp.max(jnp.abs(jnp.concatenate([lam0_ls, lam_ls.ravel(), lamT_ls])), initial=0.0) <= 1e3
     ds = jnp.concatenate([dv[:, :ns], dsS[None]], axis=0)
     dc = dv[:, ns:]
     dsig = -(g + x.sig) - jnp.einsum("kgi,ki->kg", G, dv)
