@@ -315,6 +315,10 @@ def build_parser() -> argparse.ArgumentParser:
     from jaxflight.calibrate.cli import add_parser as add_calibrate_parser
 
     add_calibrate_parser(sub)
+
+    from jaxflight.optimize.cli import add_parser as add_optimize_parser
+
+    add_optimize_parser(sub)
     for name, command in sub.choices.items():
         _edge_options(command, batched=name in BATCHED)
     return parser

@@ -56,6 +56,7 @@ import pytest  # noqa: E402
 LONGEST_FIRST = (
     "test_sweep",  # ~250 s with its notebook, subprocess runs
     "test_calibrate",  # ~180 s with its notebook
+    "test_optimize",  # ~150-200 s with its notebook: Bryson's problem and the brachistochrone
     "test_simulate",  # ~140 s, many small F-16 tests
     "test_point_mass",  # ~150 s
     "test_study",  # ~95 s with its notebook
@@ -67,6 +68,7 @@ NOTEBOOK_GROUPS = {
     "calibration.ipynb": "test_calibrate",
     "comparison.ipynb": "test_study",
     "sweep.ipynb": "test_sweep",
+    "trajectory_optimisation.ipynb": "test_optimize",
 }
 """The test module each notebook runs beside: the notebook flies the programs of
 that module's tests (the same designs and shapes), so on the same worker, one

@@ -213,3 +213,66 @@ def test_a_batch_of_problems_in_one_call(problem, solution):
     assert [s.status for s in sols] == [optimize.SolveStatus.CONVERGED] * 2
     assert sols[0].horizon == pytest.approx(solution.horizon, rel=1e-8)  # the batch solves each problem as alone
     assert sols[1].horizon == pytest.approx(cycloid(8.0, -6.0)[0], rel=1e-6)
+
+
+def test_the_report_of_a_solution(problem, solution, tmp_path):
+    import json
+
+    from jaxflight.optimize import cli
+
+    cli.write_outputs(tmp_path, problem, solution, {"intervals": 60, "segments": 12, "substeps": 1, "rk4_dt_s": 0.03})
+    record = json.loads((tmp_path / "solution.json").read_text())
+    assert record["status"] == "converged" and record["horizon_s"] == pytest.approx(solution.horizon)
+    with np.load(tmp_path / "solution.npz") as f:
+        np.testing.assert_array_equal(f["states"], solution.states)
+        assert f["history_max_violation"].shape == (solution.iterations,)
+    for name in ("states", "controls", "convergence"):
+        assert (tmp_path / f"{name}.png").stat().st_size > 1000
+    assert "converged" in (tmp_path / "report.md").read_text()
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["--intervals", "100", "--substeps", "1"], "RK4 step 3.500 s .* exceeds 0.1 s: use --substeps 35"),
+        (["--segments", "7"], "--segments 7 must divide --intervals 1000"),
+    ],
+)
+def test_the_command_refuses_a_bad_transcription_before_compiling(argv, match, tmp_path):
+    from jaxflight import cli
+
+    # the command's own function, without the CLI's process-wide JAX settings (main() makes them)
+    args = cli.build_parser().parse_args(["optimize", "bryson", "--out", str(tmp_path / "out"), *argv])
+    with pytest.raises(ValueError, match=match):
+        args.run(args)
+    assert not (tmp_path / "out").exists()  # nothing written
+
+
+@pytest.mark.slow
+def test_bryson_minimum_time_to_climb_from_the_command_line(tmp_path):
+    """The external check: Bryson's problem (250 intervals x 14 RK4 steps, dt 0.09 s) against the
+    independent CasADi + IPOPT solutions of the data file (324.57 s for its conventions) and the
+    published 321-325 s."""
+    import json
+
+    from jaxflight import bryson, cli
+
+    out = tmp_path / "bryson"
+    args = cli.build_parser().parse_args(
+        ["optimize", "bryson", "--out", str(out), "--intervals", "250", "--segments", "50", "--substeps", "14", "--quiet"]
+    )
+    code = args.run(args)
+    record = json.loads((out / "solution.json").read_text())
+    assert code == 0, record
+    assert record["status"] == "converged"
+    assert record["max_violation"] < 1e-6
+    reference = bryson.data()["problem"]["reference_solutions_s"]["geometric h, natural cubic spline (dymos' conventions)"]
+    assert record["horizon_s"] == pytest.approx(reference, rel=5e-3)
+    lo, hi = bryson.data()["problem"]["expected_final_time_s"]
+    assert lo * 0.99 <= record["horizon_s"] <= hi * 1.01
+    with np.load(out / "solution.npz") as f:
+        x = f["states"]
+    np.testing.assert_allclose(x[-1, 1], 20000.0, atol=1e-2)  # the final altitude
+    assert bryson.mach_number(x[-1, 1], x[-1, 2]) == pytest.approx(1.0, abs=1e-6)
+    assert abs(x[-1, 3]) < 1e-6
+    assert not (out / "checkpoint.npz").exists()

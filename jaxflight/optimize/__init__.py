@@ -6,14 +6,25 @@ pure-JAX interior-point method.
     solve / solve_batch: one problem, or a batch of problems in one vmapped program.
     Solution, SolveStatus, Options: the result, how it ended, the solver's settings.
     guess_linear: a straight-line initial guess.
-    transcribe / Transcription: the stage-structured program a problem becomes.
+    transcribe / Transcription / segment_rollout: the stage-structured program a problem
+        becomes, and the RK4 integration of one shooting segment.
+    problems: built-in problems (Bryson's minimum time to climb).
 """
 
-from jaxflight.optimize._driver import Solution, guess_linear, solve, solve_batch
-from jaxflight.optimize._problem import Problem, Transcription, segment_rollout, transcribe
-from jaxflight.optimize._solver import Options, SolveStatus
+from jaxflight import _lazy
 
 __all__ = [
-    "Options", "Problem", "Solution", "SolveStatus", "Transcription", "guess_linear", "segment_rollout", "solve",
-    "solve_batch", "transcribe",
+    "Options", "Problem", "Solution", "SolveStatus", "Transcription", "guess_linear", "problems", "segment_rollout",
+    "solve", "solve_batch", "transcribe",
 ]  # fmt: skip
+
+# imported when first used: ``jaxflight optimize --help`` builds its parser without JAX
+__getattr__, __dir__ = _lazy.attach(
+    __name__,
+    submodules=("problems",),
+    names={
+        "jaxflight.optimize._driver": ("Solution", "guess_linear", "solve", "solve_batch"),
+        "jaxflight.optimize._problem": ("Problem", "Transcription", "segment_rollout", "transcribe"),
+        "jaxflight.optimize._solver": ("Options", "SolveStatus"),
+    },
+)

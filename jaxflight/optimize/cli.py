@@ -1,0 +1,186 @@
+"""``jaxflight optimize PROBLEM --out DIR``: solve a built-in optimal-control problem.
+
+Writes ``DIR/solution.json`` (status, objective, horizon, iterations, violations, the most
+violated constraint, the transcription, timings), ``DIR/solution.npz`` (node times, states,
+controls, the per-iteration history), ``DIR/report.md`` and figures (``profile.png``,
+``states.png``, ``controls.png``, ``convergence.png``). A killed run leaves
+``DIR/checkpoint.npz`` and resumes from it when started again with the same options.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+PROBLEMS = {
+    "bryson": "Bryson's minimum time to climb of a supersonic interceptor: 100 m, Mach 0.4 to 20 km, Mach 1, level",
+}
+MAX_RK4_DT = 0.1
+"""Largest RK4 step (s) a built-in problem may be transcribed with at its initial horizon guess."""
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive whole number, got {text}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive whole number, got {text}")
+    return value
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register the ``optimize`` command on the ``jaxflight`` command's subparsers."""
+    names = ", ".join(f"{k} ({v})" for k, v in PROBLEMS.items())
+    opt = subparsers.add_parser(
+        "optimize", help="solve a built-in trajectory-optimisation problem (multiple shooting, interior point)",
+        description=f"Solve a built-in optimal-control problem and write its solution, a report and figures to DIR. "
+        f"Problems: {names}.",
+    )  # fmt: skip
+    opt.add_argument("problem", choices=sorted(PROBLEMS), help="the built-in problem")
+    opt.add_argument("--out", metavar="DIR", required=True, help="results folder (made if missing; a checkpoint there resumes)")
+    opt.add_argument("--intervals", type=_positive_int, default=1000, help="control intervals (default 1000)")
+    opt.add_argument("--segments", type=_positive_int,
+                     help="shooting segments, dividing the intervals (default: 5 intervals each, or 1 if 5 does not divide)")  # fmt: skip
+    opt.add_argument("--substeps", type=_positive_int, default=4, help="RK4 steps per interval (default 4)")
+    opt.add_argument("--max-iter", type=_positive_int, default=300, help="interior-point iterations at most (default 300)")
+    opt.add_argument("--quiet", action="store_true", help="no progress bar")
+    opt.set_defaults(run=run_command)
+    return opt
+
+
+def _check(args) -> None:
+    """Refuse, before anything compiles, what cannot be transcribed as asked."""
+    if args.segments is None:
+        args.segments = args.intervals // 5 if args.intervals % 5 == 0 else args.intervals
+    if args.intervals % args.segments:
+        raise ValueError(f"--segments {args.segments} must divide --intervals {args.intervals}")
+    guess_horizon = 350.0  # s, the bryson guess (problems.bryson_guess)
+    dt = guess_horizon / (args.intervals * args.substeps)
+    if dt > MAX_RK4_DT:
+        need = math.ceil(guess_horizon / (MAX_RK4_DT * args.intervals))
+        raise ValueError(f"RK4 step {dt:.3f} s at the initial horizon ({guess_horizon:g} s) exceeds {MAX_RK4_DT} s: "
+                         f"use --substeps {need} or more intervals")  # fmt: skip
+
+
+def write_outputs(out: Path, problem, solution, transcription: dict) -> None:
+    """solution.json, solution.npz, figures and report.md in ``out``."""
+    import numpy as np
+
+    record = {
+        "problem": problem.name, "status": solution.status.name.lower(), "converged": solution.converged,
+        "objective": solution.objective, "horizon_s": solution.horizon, "iterations": solution.iterations,
+        "max_violation": solution.max_violation, "rms_violation": solution.rms_violation,
+        "optimality": solution.optimality, "most_violated": {"constraint": solution.worst_constraint[0],
+                                                              "scaled_value": solution.worst_constraint[1]},
+        "solve_seconds": solution.solve_seconds, "transcription": transcription,
+        "state_names": list(problem.state_names), "control_names": list(problem.control_names),
+    }  # fmt: skip
+    (out / "solution.json").write_text(json.dumps(record, indent=1) + "\n")
+    np.savez(out / "solution.npz", time_s=solution.time, states=solution.states, controls=solution.controls,
+             **{f"history_{k}": v for k, v in solution.history.items()})  # fmt: skip
+    figures = _figures(out, problem, solution)
+    lines = [
+        f"# {problem.name}", "", solution.message(), "",
+        "| quantity | value |", "|---|---|",
+        f"| status | {record['status']} |", f"| objective | {solution.objective:.6g} |",
+        f"| horizon | {solution.horizon:.6g} s |", f"| iterations | {solution.iterations} |",
+        f"| max / rms constraint violation (scaled) | {solution.max_violation:.2e} / {solution.rms_violation:.2e} |",
+        f"| first-order optimality (scaled dual infeasibility) | {solution.optimality:.2e} |",
+        f"| intervals x RK4 steps, segments | {transcription['intervals']} x {transcription['substeps']}, "
+        f"{transcription['segments']} |",
+        f"| solve time (compilation included) | {solution.solve_seconds:.1f} s |", "",
+    ]  # fmt: skip
+    lines += [f"![{name}]({name}.png)" for name in figures]
+    (out / "report.md").write_text("\n".join(lines) + "\n")
+
+
+def _figures(out: Path, problem, solution) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    made = []
+    x, u, t = solution.states, solution.controls, solution.time
+    if problem.name == "bryson_min_time_climb":
+        fig, ax = plt.subplots(figsize=(7, 4))
+        ax.plot(x[:, 0] / 1000.0, x[:, 1] / 1000.0)
+        ax.set_xlabel("downrange (km)")
+        ax.set_ylabel("altitude (km)")
+        ax.set_title(f"minimum time to climb: {solution.horizon:.2f} s")
+        ax.grid(True, alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(out / "profile.png", dpi=120)
+        plt.close(fig)
+        made.append("profile")
+    n = problem.n_state
+    fig, axes = plt.subplots(n, 1, figsize=(7, 1.6 * n), sharex=True)
+    for i, ax in enumerate(np.atleast_1d(axes)):
+        ax.plot(t, x[:, i])
+        ax.set_ylabel(problem.state_names[i], fontsize=8)
+        ax.grid(True, alpha=0.3)
+    np.atleast_1d(axes)[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(out / "states.png", dpi=120)
+    plt.close(fig)
+    made.append("states")
+    fig, axes = plt.subplots(problem.n_control, 1, figsize=(7, 2.2 * problem.n_control), sharex=True, squeeze=False)
+    for i, ax in enumerate(axes[:, 0]):
+        ax.plot(t, u[:, i], label="control")
+        for bound in (problem.control_lower[i], problem.control_upper[i]):
+            if np.isfinite(bound):
+                ax.axhline(bound, color="k", linestyle="--", linewidth=0.8)
+        ax.set_ylabel(problem.control_names[i], fontsize=8)
+        ax.grid(True, alpha=0.3)
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(out / "controls.png", dpi=120)
+    plt.close(fig)
+    made.append("controls")
+    h = solution.history
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for key, label in (("max_violation", "max violation"), ("optimality", "dual infeasibility"), ("mu", "barrier weight mu")):
+        ax.semilogy(np.maximum(h[key], 1e-300), label=label)
+    ax.set_xlabel("iteration")
+    ax.legend()
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "convergence.png", dpi=120)
+    plt.close(fig)
+    made.append("convergence")
+    return made
+
+
+def run_command(args: argparse.Namespace) -> int:
+    _check(args)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    import jax
+
+    jax.config.update("jax_enable_x64", True)  # the solve runs in float64
+
+    from jaxflight import optimize
+    from jaxflight.optimize import problems
+
+    problem = problems.bryson_min_time_climb(args.intervals, args.segments, args.substeps)
+    data = problems.bryson_data()
+    guess = problems.bryson_guess(problem, data)
+    checkpoint = out / "checkpoint.npz"
+    if checkpoint.exists():
+        print(f"jaxflight optimize: resuming from {checkpoint}", file=sys.stderr)
+    t = time.perf_counter()
+    solution = optimize.solve(
+        problem, guess, data, options=optimize.Options(max_iter=args.max_iter), progress=not args.quiet, checkpoint=checkpoint
+    )
+    transcription = {"intervals": args.intervals, "segments": args.segments, "substeps": args.substeps,
+                     "rk4_dt_s": solution.horizon / (args.intervals * args.substeps)}  # fmt: skip
+    write_outputs(out, problem, solution, transcription)
+    print(solution.message())
+    print(f"wrote {out}/solution.json, solution.npz, report.md and figures in {time.perf_counter() - t:.1f} s")
+    return 0 if solution.converged else 1
