@@ -276,3 +276,14 @@ def test_bryson_minimum_time_to_climb_from_the_command_line(tmp_path):
     assert bryson.mach_number(x[-1, 1], x[-1, 2]) == pytest.approx(1.0, abs=1e-6)
     assert abs(x[-1, 3]) < 1e-6
     assert not (out / "checkpoint.npz").exists()
+
+
+def test_float32_solves_to_its_stated_accuracy(problem):
+    """In float32 the default tolerances are 1e-5 (scaled); t_f is then within 1e-5 of the cycloid."""
+    target = TARGET.astype(jnp.float32)
+    states, controls, T = optimize.guess_linear(problem, target, [X_F, Y_F, 10.0], [1.0], 2.0)
+    sol = optimize.solve(problem, (states.astype(jnp.float32), controls.astype(jnp.float32), T), target, progress=False)
+    assert sol.status == optimize.SolveStatus.CONVERGED, sol.message()
+    assert sol.states.dtype == np.float32 and sol.controls.dtype == np.float32
+    assert sol.max_violation < 1e-4
+    assert sol.horizon == pytest.approx(cycloid(X_F, Y_F)[0], rel=1e-5)

@@ -237,7 +237,8 @@ def solve(
 
     Args:
         data: the PyTree the problem's functions read.
-        options: solver settings (:class:`Options`).
+        options: solver settings (:class:`Options`; default ``Options.for_dtype`` of the guess:
+            tolerances 1e-8 in float64, 1e-5 in float32).
         chunk: iterations per jitted call, between which progress is shown and the checkpoint written.
         progress: show a progress bar (tqdm) with iteration, objective and violation.
         checkpoint: a ``.npz`` path: written after every chunk; a solve that finds it resumes
@@ -247,8 +248,8 @@ def solve(
         a :class:`Solution`; ``solution.status`` says whether it converged. A solve that does
         not converge returns its last iterate with its status, never raises.
     """
-    options = options or Options()
     states, controls, horizon = guess
+    options = options or Options.for_dtype(jnp.asarray(states).dtype)
     _check_guess(problem, states, controls, horizon)
     tr, fns = _compiled(problem)
     t0 = time.perf_counter()
@@ -275,8 +276,8 @@ def solve_batch(problem: Problem, guesses, data, *, options: Options | None = No
     """Solve a batch of problems (``data`` and ``guesses`` batched on their leading axis) in one
     vmapped program. Returns a list of :class:`Solution` (one per problem; ``solve_seconds`` is
     the whole batch's)."""
-    options = options or Options()
     states, controls, horizon = guesses
+    options = options or Options.for_dtype(jnp.asarray(states).dtype)
     _check_guess(problem, states, controls, np.asarray(horizon))
     tr, fns = _compiled(problem)
     t0 = time.perf_counter()

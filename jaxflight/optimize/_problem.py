@@ -267,14 +267,14 @@ def transcribe(problem: Problem) -> Transcription:
     """The stage-structured program of ``problem`` (see the module docstring)."""
     p = problem
     nx, nu, L, N = p.n_state, p.n_control, p.intervals_per_segment, p.intervals
-    xs, us, Ts = p.state_scale, p.control_scale, p.time_scale
+    Ts = p.time_scale
     rate_scale = np.where(np.isfinite(p.control_rate_limit), p.control_rate_limit, 1.0)
     fixed = np.array([i for i in range(nx) if i not in p.initial_free], dtype=int)
 
     def node_rows(x, u, t, data, given=None):
         """Control bounds and path constraints at nodes; the path rows of the node ``given`` (the
         initial state, which is not optimised) are held at -1."""
-        rows = [_bound_rows(u, p.control_lower, p.control_upper, us)]
+        rows = [_bound_rows(u, p.control_lower, p.control_upper, p.control_scale)]
         if p.path is not None:
             q = jax.vmap(p.path, in_axes=(0, 0, 0, None))(x, u, t, data)
             path_rows = _bound_rows(q, p.path_lower, p.path_upper, p.path_scale)
@@ -284,6 +284,7 @@ def transcribe(problem: Problem) -> Transcription:
         return jnp.concatenate(rows, axis=-1)
 
     def stage(k, v, data):
+        xs, us = jnp.asarray(p.state_scale, v.dtype), jnp.asarray(p.control_scale, v.dtype)  # not float64 constants
         s, c = v[: nx + nu + 1], v[nx + nu + 1 :]
         x0 = s[:nx] * xs
         u_nodes = jnp.concatenate([s[nx : nx + nu][None], c.reshape(L, nu)], axis=0) * us[None]
@@ -299,8 +300,12 @@ def transcribe(problem: Problem) -> Transcription:
         return s_next, jnp.concatenate(g), J / p.cost_scale
 
     def terminal(s, data):
+        xs, us = jnp.asarray(p.state_scale, s.dtype), jnp.asarray(p.control_scale, s.dtype)
         x, u, T = s[:nx] * xs, s[nx : nx + nu] * us, s[-1] * Ts
-        e = p.terminal(x, u, T, data) / p.terminal_scale if p.terminal is not None else jnp.zeros((0,), s.dtype)
+        if p.terminal is not None:
+            e = jnp.asarray(p.terminal(x, u, T, data), s.dtype) / jnp.asarray(p.terminal_scale, s.dtype)
+        else:
+            e = jnp.zeros((0,), s.dtype)
         g = [node_rows(x[None], u[None], T[None], data).ravel()]
         if p.horizon is None:
             g.append(_bound_rows(T[None], np.array([p.horizon_bounds[0]]), np.array([p.horizon_bounds[1]]), np.array([Ts])))
@@ -312,6 +317,7 @@ def transcribe(problem: Problem) -> Transcription:
         return e, jnp.concatenate(g), cost / p.cost_scale
 
     def initial(s, data):
+        xs = jnp.asarray(p.state_scale, s.dtype)
         x0 = jnp.asarray(p.initial_state(data), s.dtype)
         r = [s[fixed] - x0[fixed] / xs[fixed]]
         if p.horizon is not None:

@@ -90,6 +90,16 @@ class Options(NamedTuple):
     stall_iterations: int = 25
     """Iterations over which a violation that falls by less than 1 % means infeasible."""
 
+    @classmethod
+    def for_dtype(cls, dtype, **changes) -> "Options":
+        """The default settings for a solve in ``dtype``: float32 tolerances of 1e-5 (its round-off
+        leaves the scaled KKT error near 1e-6), float64 ones of 1e-8."""
+        import numpy as np
+
+        if np.dtype(dtype) == np.float32:
+            changes = {"tol": 1e-5, "constraint_tol": 1e-5, **changes}
+        return cls(**changes)
+
 
 class Iterate(NamedTuple):
     s: jnp.ndarray  # (S+1, ns)
