@@ -39,6 +39,17 @@ def _positive(kind):
     return parse
 
 
+def positive_int(text: str) -> int:
+    """An ``argparse`` type: a positive whole number (the commands' counts and sizes)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive whole number, got {text}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive whole number, got {text}")
+    return value
+
+
 def _finite(text: str) -> float:
     value = float(text)
     if not math.isfinite(value):

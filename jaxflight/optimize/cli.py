@@ -16,21 +16,13 @@ import sys
 import time
 from pathlib import Path
 
+from jaxflight.cli import positive_int
+
 PROBLEMS = {
     "bryson": "Bryson's minimum time to climb of a supersonic interceptor: 100 m, Mach 0.4 to 20 km, Mach 1, level",
 }
 MAX_RK4_DT = 0.1
 """Largest RK4 step (s) a built-in problem may be transcribed with at its initial horizon guess."""
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive whole number, got {text}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive whole number, got {text}")
-    return value
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -43,11 +35,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )  # fmt: skip
     opt.add_argument("problem", choices=sorted(PROBLEMS), help="the built-in problem")
     opt.add_argument("--out", metavar="DIR", required=True, help="results folder (made if missing; a checkpoint there resumes)")
-    opt.add_argument("--intervals", type=_positive_int, default=1000, help="control intervals (default 1000)")
-    opt.add_argument("--segments", type=_positive_int,
+    opt.add_argument("--intervals", type=positive_int, default=1000, help="control intervals (default 1000)")
+    opt.add_argument("--segments", type=positive_int,
                      help="shooting segments, dividing the intervals (default: 5 intervals each, or 1 if 5 does not divide)")  # fmt: skip
-    opt.add_argument("--substeps", type=_positive_int, default=4, help="RK4 steps per interval (default 4)")
-    opt.add_argument("--max-iter", type=_positive_int, default=300, help="interior-point iterations at most (default 300)")
+    opt.add_argument("--substeps", type=positive_int, default=4, help="RK4 steps per interval (default 4)")
+    opt.add_argument("--max-iter", type=positive_int, default=300, help="interior-point iterations at most (default 300)")
     opt.add_argument("--quiet", action="store_true", help="no progress bar")
     opt.set_defaults(run=run_command)
     return opt

@@ -8,15 +8,7 @@ import sys
 import time
 from typing import TextIO
 
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive whole number, got {text}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive whole number, got {text}")
-    return value
+from jaxflight.cli import positive_int
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -29,9 +21,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     sweep.add_argument("file", help="the sweep definition (TOML)")
     sweep.add_argument("--out", metavar="DIR", help="the results folder: new or empty, or this sweep's with --resume")
     sweep.add_argument("--resume", action="store_true", help="continue an interrupted run in DIR (keeps its finished chunks)")
-    sweep.add_argument("--samples", type=_positive_int, metavar="N", help="number of samples (overrides the file)")
-    sweep.add_argument("--chunk-size", type=_positive_int, metavar="N", help="samples per chunk (overrides the file)")
-    sweep.add_argument("--batch", type=_positive_int, metavar="N",
+    sweep.add_argument("--samples", type=positive_int, metavar="N", help="number of samples (overrides the file)")
+    sweep.add_argument("--chunk-size", type=positive_int, metavar="N", help="samples per chunk (overrides the file)")
+    sweep.add_argument("--batch", type=positive_int, metavar="N",
                        help="samples per compiled call on one device (overrides the file; with a --chunk-size below the "
                             "file's batch, the batch is the chunk size); a chunk is a whole number of batches")  # fmt: skip
     sweep.add_argument("--dry-run", action="store_true", help="print the plan (inputs, chunks, devices) and fly nothing")
@@ -43,7 +35,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )  # fmt: skip
     several.add_argument("--distributed", action="store_true", help="join the other processes (jax.distributed.initialize) first")
     several.add_argument("--coordinator", metavar="HOST:PORT", help="address of process 0's coordinator (implies --distributed)")
-    several.add_argument("--num-processes", type=_positive_int, metavar="N", help="number of processes (implies --distributed)")
+    several.add_argument("--num-processes", type=positive_int, metavar="N", help="number of processes (implies --distributed)")
     several.add_argument("--process-id", type=int, metavar="I", help="this process's index, 0 to N - 1 (implies --distributed)")
     sweep.set_defaults(run=run_command)
     return sweep
