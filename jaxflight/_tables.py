@@ -1,4 +1,4 @@
-"""Differentiable piecewise-linear table lookups (1-D and 2-D).
+"""Differentiable table lookups (1-D and 2-D): piecewise linear, or natural cubic splines.
 
 The Stevens & Lewis tables are interpolated linearly between breakpoints and
 extrapolated linearly from the end segments (book, Appendix A; the Fortran
@@ -20,6 +20,11 @@ Gradients:
     ``fix(1.1*sign(d))`` neighbour rule, whose index jumps there;
   * outside the grid: the slope of the end segment.
 
+A 2-D table may instead be interpolated by natural cubic splines through the same
+nodes (``Table2D(..., interpolation="cubic")``, tensor product, the end cubics
+continued outside): twice continuously differentiable, for optimisers, whose optima
+of piecewise-linear tables sit on breakpoints, where no derivative exists.
+
 Why a gather: it is the fastest of the lookup forms ``benchmarks/lookup.py``
 measures (hat weights by matrix products or elementwise, one ``dynamic_slice``),
 forward and for both gradients; the figures are in ``benchmarks/README.md``.
@@ -27,10 +32,53 @@ forward and for both gradients; the figures are in ``benchmarks/README.md``.
 
 from __future__ import annotations
 
+import functools
+
 import jax.numpy as jnp
 import numpy as np
 
 from jaxflight._pytree import pytree_dataclass, static
+
+INTERPOLATIONS = ("linear", "cubic")
+"""How a :class:`Table2D` interpolates: bilinearly, or by natural cubic splines (tensor product)."""
+
+
+def natural_spline_matrix(knots) -> np.ndarray:
+    """The matrix K that maps values at ``knots`` to the second derivatives of their natural
+    cubic spline (zero at both ends): ``m = K y``."""
+    x = np.asarray(knots, float)
+    n = x.size
+    h = np.diff(x)
+    a = np.zeros((n, n))
+    b = np.zeros((n, n))
+    a[0, 0] = a[-1, -1] = 1.0
+    for i in range(1, n - 1):
+        a[i, i - 1], a[i, i], a[i, i + 1] = h[i - 1] / 6.0, (h[i - 1] + h[i]) / 3.0, h[i] / 6.0
+        b[i, i - 1], b[i, i], b[i, i + 1] = 1.0 / h[i - 1], -1.0 / h[i - 1] - 1.0 / h[i], 1.0 / h[i]
+    return np.linalg.solve(a, b)
+
+
+def spline_weights(knots, K, x):
+    """Weights ``w`` (n,) with ``spline(x) = w @ y`` for the natural cubic spline through values
+    ``y`` at ``knots`` (K from :func:`natural_spline_matrix`); the end cubics continue outside."""
+    knots = jnp.asarray(knots, x.dtype)
+    i = jnp.sum(x >= knots[1:-1])  # the cell, 0 .. n-2 (a compare and a sum: cheaper than searchsorted)
+    return _cell_spline_weights(knots, K, i, (x - knots[i]) / (knots[i + 1] - knots[i]))
+
+
+def _cell_spline_weights(knots, K, i, f):
+    n = knots.shape[0]
+    width = knots[i + 1] - knots[i]
+    a = 1.0 - f
+    b = f
+    K = jnp.asarray(K, f.dtype)
+    w = jnp.where(jnp.arange(n) == i, a, 0.0) + jnp.where(jnp.arange(n) == i + 1, b, 0.0)
+    return w + (width**2 / 6.0) * ((a**3 - a) * K[i] + (b**3 - b) * K[i + 1])
+
+
+@functools.lru_cache(maxsize=64)
+def _spline_matrix(breakpoints: tuple[float, ...]) -> np.ndarray:
+    return natural_spline_matrix(np.asarray(breakpoints))
 
 
 def _lerp(lo: jnp.ndarray, hi: jnp.ndarray, f: jnp.ndarray) -> jnp.ndarray:
@@ -107,6 +155,11 @@ class Axis:
         width = jnp.asarray(steps, x.dtype)[k]
         return Cell(index=k, offset=(x - left) / width)
 
+    def spline_weights(self, c: Cell) -> jnp.ndarray:
+        """Weights (size,) of the natural cubic spline through this axis' nodes at cell ``c``."""
+        knots = jnp.asarray(self.breakpoints, c.offset.dtype)
+        return _cell_spline_weights(knots, _spline_matrix(self.breakpoints), c.index, c.offset)
+
 
 @pytree_dataclass
 class Table1D:
@@ -156,22 +209,27 @@ class Table1D:
 
 @pytree_dataclass
 class Table2D:
-    """A table over two axes, interpolated bilinearly (tensor product).
+    """A table over two axes, interpolated bilinearly or by natural cubic splines (tensor product).
 
     Attributes:
         row_axis, col_axis: the breakpoints of the first and second axis.
         values: array of shape ``(row_axis.size, col_axis.size)``, or with
             trailing dimensions for several quantities over the same axes
             (one lookup then reads all of them).
+        interpolation: ``"linear"`` (bilinear; the default and the book's) or ``"cubic"``
+            (natural cubic splines through the same nodes; static).
     """
 
     values: jnp.ndarray
     row_axis: Axis = static()
     col_axis: Axis = static()
+    interpolation: str = static(default="linear")
 
     def check(self) -> None:
         """Raise ``ValueError`` if ``values`` does not fit the axes (call on
         unbatched tables; PyTree rebuilding skips this on purpose)."""
+        if self.interpolation not in INTERPOLATIONS:
+            raise ValueError(f"table interpolation must be one of {INTERPOLATIONS}, got {self.interpolation!r}")
         want = (self.row_axis.size, self.col_axis.size)
         if tuple(np.shape(self.values))[:2] != want:
             raise ValueError(
@@ -187,6 +245,8 @@ class Table2D:
     def at(self, ca: Cell, cb: Cell) -> jnp.ndarray:
         """Value at precomputed cells ``ca`` (rows) and ``cb`` (columns)."""
         v = self.values
+        if self.interpolation == "cubic":
+            return jnp.tensordot(self.row_axis.spline_weights(ca), jnp.tensordot(self.col_axis.spline_weights(cb), v, (0, 1)), (0, 0))
         i, j = ca.index, cb.index
         trailing = (1,) * (v.ndim - 2)
         fa, fb = ca.offset.reshape(ca.offset.shape + trailing), cb.offset.reshape(cb.offset.shape + trailing)
@@ -200,6 +260,9 @@ class Table2D:
         no slice of a stacked result to undo.
         """
         v = self.values
+        if self.interpolation == "cubic":
+            value = self.at(ca, cb)
+            return tuple(value[..., k] for k in range(v.shape[-1]))
         i, j = ca.index, cb.index
         c00, c01, c10, c11 = v[i, j], v[i, j + 1], v[i + 1, j], v[i + 1, j + 1]
         fa, fb = ca.offset, cb.offset
@@ -216,6 +279,7 @@ def stack(*tables: Table2D) -> Table2D:
     """
     first = tables[0]
     for t in tables[1:]:
-        if (t.row_axis, t.col_axis) != (first.row_axis, first.col_axis):
-            raise ValueError("stack: tables must share both axes")
-    return Table2D(values=jnp.stack([t.values for t in tables], axis=-1), row_axis=first.row_axis, col_axis=first.col_axis)
+        if (t.row_axis, t.col_axis, t.interpolation) != (first.row_axis, first.col_axis, first.interpolation):
+            raise ValueError("stack: tables must share both axes and their interpolation")
+    return Table2D(values=jnp.stack([t.values for t in tables], axis=-1), row_axis=first.row_axis, col_axis=first.col_axis,
+                   interpolation=first.interpolation)

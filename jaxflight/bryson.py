@@ -34,6 +34,7 @@ import numpy as np
 
 from jaxflight import atmosphere
 from jaxflight._pytree import pytree_dataclass, static
+from jaxflight._tables import natural_spline_matrix, spline_weights
 
 DATA_FILE = "bryson_min_time_climb.json"
 
@@ -45,36 +46,6 @@ CONTROL_NAMES = ("alpha (rad)",)
 def data() -> dict:
     """The problem's published data (``jaxflight/data/bryson_min_time_climb.json``)."""
     return json.loads(resources.files("jaxflight").joinpath("data", DATA_FILE).read_text())
-
-
-def natural_spline_matrix(knots: np.ndarray) -> np.ndarray:
-    """The matrix K that maps values at ``knots`` to the second derivatives of their natural
-    cubic spline (zero at both ends): ``m = K y``."""
-    x = np.asarray(knots, float)
-    n = x.size
-    h = np.diff(x)
-    a = np.zeros((n, n))
-    b = np.zeros((n, n))
-    a[0, 0] = a[-1, -1] = 1.0
-    for i in range(1, n - 1):
-        a[i, i - 1], a[i, i], a[i, i + 1] = h[i - 1] / 6.0, (h[i - 1] + h[i]) / 3.0, h[i] / 6.0
-        b[i, i - 1], b[i, i], b[i, i + 1] = 1.0 / h[i - 1], -1.0 / h[i - 1] - 1.0 / h[i], 1.0 / h[i]
-    return np.linalg.solve(a, b)
-
-
-def spline_weights(knots, K, x):
-    """Weights ``w`` (n,) with ``spline(x) = w @ y`` for the natural cubic spline through values
-    ``y`` at ``knots`` (K from :func:`natural_spline_matrix`); the end cubics continue outside."""
-    knots = jnp.asarray(knots, x.dtype)
-    n = knots.shape[0]
-    i = jnp.sum(x >= knots[1:-1])  # the cell, 0 .. n-2 (a compare and a sum: cheaper than searchsorted)
-    x0, x1 = knots[i], knots[i + 1]
-    width = x1 - x0
-    a = (x1 - x) / width
-    b = 1.0 - a
-    K = jnp.asarray(K, x.dtype)
-    w = jnp.where(jnp.arange(n) == i, a, 0.0) + jnp.where(jnp.arange(n) == i + 1, b, 0.0)
-    return w + (width**2 / 6.0) * ((a**3 - a) * K[i] + (b**3 - b) * K[i + 1])
 
 
 @pytree_dataclass

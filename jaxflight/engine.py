@@ -9,6 +9,8 @@ rigid-body and the point-mass model use this one engine.
 
 from __future__ import annotations
 
+import math
+
 import jax.numpy as jnp
 
 from jaxflight._numerics import clamp
@@ -153,3 +155,28 @@ def throttle_for_thrust(engine: EngineParams, thrust_command: jnp.ndarray, altit
     ``mach`` is ``thrust_command`` (N): :func:`power_for_thrust` through the
     inverse gearing. The engine's power lag then acts as for any throttle."""
     return throttle_at(thrust_levels(engine, altitude, mach), thrust_command)
+
+
+def power_history(power0, throttle, duration: float, dt: float = 1e-3) -> jnp.ndarray:
+    """The power state (%) at times ``0, dt, 2 dt, ...`` up to ``duration`` (s) from ``power0``
+    (%) at a held ``throttle`` (0-1), by RK4 of :func:`power_rate` (in the dtype of ``power0``).
+
+    At a held throttle the power lag depends on the power and its command alone, not on the
+    flight, so the power is a known function of time: a trajectory optimiser that holds the
+    throttle (full afterburner in a minimum-time problem) can take it as one, and the lag's
+    switches (the afterburner lighting at 50 %) do not enter its derivatives."""
+    import jax
+
+    power0 = jnp.asarray(power0)
+    command = commanded_power(jnp.asarray(throttle, power0.dtype))
+    n = int(math.ceil(duration / dt))
+
+    def step(p, _):
+        k1 = power_rate(p, command)
+        k2 = power_rate(p + 0.5 * dt * k1, command)
+        k3 = power_rate(p + 0.5 * dt * k2, command)
+        k4 = power_rate(p + dt * k3, command)
+        return p + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4), p
+
+    last, history = jax.lax.scan(step, power0, None, length=n)
+    return jnp.concatenate([history, last[None]])

@@ -223,3 +223,25 @@ def test_thrust_power_gradient(params):
         lo, hi = (0.0, 49.0) if p < 50 else (50.0, 100.0)
         want = (book_thrust(hi, h_ft, m) - book_thrust(lo, h_ft, m)) / (hi - lo)  # linear in power on each side
         np.testing.assert_allclose(got, want, rtol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "power0, throttle, settle, rate",
+    [
+        (20.0, 30.0 / 64.94, 30.0, 1.0),  # dry, |error| < 25 %: the book's 1/tau is 1 /s
+        (60.0, 1.0, 100.0, 5.0),  # lit, full afterburner: 1/tau is 5 /s
+    ],
+)
+def test_power_history_is_the_lags_exponential(power0, throttle, settle, rate):
+    """Where the lag's time constant is constant, the power is an exponential: independent of
+    the RK4 that tabulates it."""
+    history = np.asarray(engine.power_history(jnp.asarray(power0, jnp.float64), throttle, 3.0, 1e-3))
+    t = np.arange(history.size) * 1e-3
+    np.testing.assert_allclose(history, settle + (power0 - settle) * np.exp(-rate * t), rtol=0, atol=1e-9)
+
+
+def test_power_history_from_a_trim_lights_the_afterburner():
+    history = np.asarray(engine.power_history(jnp.asarray(13.6, jnp.float64), 1.0, 12.0, 1e-3))
+    assert history[0] == 13.6 and np.all(np.diff(history) >= 0)
+    lit = np.argmax(history >= engine.AFTERBURNER_POWER) * 1e-3
+    assert 1.0 < lit < 4.0 and abs(history[-1] - 100.0) < 1e-6

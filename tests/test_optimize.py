@@ -287,3 +287,27 @@ def test_float32_solves_to_its_stated_accuracy(problem):
     assert sol.states.dtype == np.float32 and sol.controls.dtype == np.float32
     assert sol.max_violation < 1e-4
     assert sol.horizon == pytest.approx(cycloid(X_F, Y_F)[0], rel=1e-5)
+
+
+def test_bfgs_hessians_reach_the_cycloid_too(problem):
+    """The partitioned BFGS approximation (forward-mode Jacobians only) converges to the same
+    optimum as exact Hessians, in more iterations."""
+    guess = optimize.guess_linear(problem, TARGET, [X_F, Y_F, 10.0], [1.0], 2.0)
+    bfgs = optimize.solve(problem, guess, TARGET, options=optimize.Options(hessian="bfgs", max_iter=400), progress=False)
+    assert bfgs.converged, bfgs.message()
+    t_f, _ = cycloid(X_F, Y_F)
+    assert abs(bfgs.horizon - t_f) < 1e-6 * t_f
+    with pytest.raises(ValueError, match="hessian"):
+        optimize.solve(problem, guess, TARGET, options=optimize.Options(hessian="newton"), progress=False)
+
+
+def test_initial_controls_are_held_when_given(problem):
+    """``initial_control`` fixes the first node's controls (here a steep start the optimum does
+    not take), and the constraint is named."""
+    fixed = brachistochrone(initial_control=lambda data: jnp.asarray([0.2]))
+    guess = optimize.guess_linear(fixed, TARGET, [X_F, Y_F, 10.0], [1.0], 2.0)
+    sol = optimize.solve(fixed, guess, TARGET, progress=False)
+    assert sol.converged, sol.message()
+    assert abs(sol.controls[0, 0] - 0.2) < 1e-9
+    t_f, _ = cycloid(X_F, Y_F)
+    assert sol.horizon > t_f + 1e-4  # a constrained start costs time

@@ -572,3 +572,67 @@ def test_lookup_reproduces_values_at_breakpoints(tab):
     bound = delta * np.max(np.abs(np.diff(y))) + 2 * EPS * np.max(np.abs(y)) + 4 * np.finfo(float).tiny
     for i, x in enumerate(bp):
         assert abs(float(_look(table, jnp.float64(x))) - y[i]) <= bound
+
+
+# ---------------------------------------------------------------- natural cubic splines
+
+
+def _natural_spline(knots, values, x):
+    """The natural cubic spline through (knots, values) at x, from its moments M (S'' at the
+    knots, zero at both ends) by the textbook tridiagonal system, written here independently."""
+    k, y = np.asarray(knots, float), np.asarray(values, float)
+    n, h = k.size, np.diff(k)
+    a = np.zeros((n, n))
+    r = np.zeros(n)
+    a[0, 0] = a[-1, -1] = 1.0
+    for i in range(1, n - 1):
+        a[i, i - 1 : i + 2] = h[i - 1], 2.0 * (h[i - 1] + h[i]), h[i]
+        r[i] = 6.0 * ((y[i + 1] - y[i]) / h[i] - (y[i] - y[i - 1]) / h[i - 1])
+    m = np.linalg.solve(a, r)
+    i = int(np.clip(np.searchsorted(k, x, side="right") - 1, 0, n - 2))
+    hi, left, right = h[i], k[i + 1] - x, x - k[i]
+    return (m[i] * left**3 + m[i + 1] * right**3) / (6 * hi) + (y[i] - m[i] * hi**2 / 6) * left / hi + (
+        y[i + 1] - m[i + 1] * hi**2 / 6
+    ) * right / hi
+
+
+SPLINE_ROWS, SPLINE_COLS = (-10 * DEG, -5 * DEG, 0.0, 5 * DEG, 10 * DEG, 15 * DEG, 20 * DEG), (-0.13, -0.05, 0.0, 0.04, 0.13)
+
+
+def _spline_table():
+    values = np.random.default_rng(5).normal(size=(len(SPLINE_ROWS), len(SPLINE_COLS), 2))
+    axes = dict(row_axis=Axis(SPLINE_ROWS, "alpha"), col_axis=Axis(SPLINE_COLS, "beta"))
+    return values, Table2D(jnp.asarray(values), interpolation="cubic", **axes), Table2D(jnp.asarray(values), **axes)
+
+
+@pytest.mark.parametrize("a, b", [(0.01, 0.02), (5 * DEG, 0.0), (-10 * DEG, -0.13), (0.33, 0.1), (17.3 * DEG, -0.09)])
+def test_cubic_table_is_the_tensor_product_natural_spline(a, b):
+    values, cubic, _ = _spline_table()
+    for k in range(values.shape[-1]):
+        along_cols = [_natural_spline(SPLINE_COLS, values[i, :, k], b) for i in range(len(SPLINE_ROWS))]
+        want = _natural_spline(SPLINE_ROWS, along_cols, a)
+        np.testing.assert_allclose(float(cubic(jnp.asarray(a), jnp.asarray(b))[k]), want, rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(np.stack(cubic.columns_at(cubic.row_axis.cell(a), cubic.col_axis.cell(b))), cubic(a, b), rtol=1e-15)
+
+
+def test_cubic_table_passes_through_the_nodes_and_is_smooth_across_them():
+    values, cubic, linear = _spline_table()
+    for i, a in enumerate(SPLINE_ROWS):
+        for j, b in enumerate(SPLINE_COLS):
+            np.testing.assert_allclose(np.asarray(cubic(a, b)), values[i, j], rtol=1e-12, atol=1e-13)
+    # the slope in alpha just left and right of an interior breakpoint agrees (bilinear: it jumps)
+    slope = jax.grad(lambda x, t: t(x, jnp.asarray(0.01))[0])
+    at, e = 5 * DEG, 1e-7
+    left, right = slope(jnp.asarray(at - e), cubic), slope(jnp.asarray(at + e), cubic)
+    assert abs(float(left - right)) < 1e-4 * max(1.0, abs(float(left)))
+    jump = slope(jnp.asarray(at + e), linear) - slope(jnp.asarray(at - e), linear)
+    assert abs(float(jump)) > 1e-2
+
+
+def test_an_unknown_interpolation_is_refused_and_stacks_must_agree():
+    values, cubic, linear = _spline_table()
+    with pytest.raises(ValueError, match="interpolation"):
+        Table2D(jnp.asarray(values), Axis(SPLINE_ROWS), Axis(SPLINE_COLS), interpolation="quadratic").check()
+    with pytest.raises(ValueError, match="interpolation"):
+        stack(cubic, linear)
+    assert stack(cubic, cubic).interpolation == "cubic"

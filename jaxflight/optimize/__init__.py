@@ -8,13 +8,16 @@ pure-JAX interior-point method.
     guess_linear: a straight-line initial guess.
     transcribe / Transcription / segment_rollout: the stage-structured program a problem
         becomes, and the RK4 integration of one shooting segment.
-    problems: built-in problems (Bryson's minimum time to climb).
+    problems: built-in problems (Bryson's minimum time to climb; the F-16's minimum-time
+        heading reversal and climb with the paper's point-mass model).
+    fly_rigid_body / RigidBodyFlight: an F-16 problem's optimal schedule flown by the rigid-body
+        F-16 under the autopilots, against the optimal path.
 """
 
 from jaxflight import _lazy
 
 __all__ = [
-    "Options", "Problem", "Solution", "SolveStatus", "Transcription", "guess_linear", "problems", "segment_rollout",
+    "Options", "Problem", "RigidBodyFlight", "Solution", "SolveStatus", "Transcription", "fly_rigid_body", "guess_linear", "problems", "segment_rollout",
     "solve", "solve_batch", "transcribe",
 ]  # fmt: skip
 
@@ -25,6 +28,7 @@ __getattr__, __dir__ = _lazy.attach(
     names={
         "jaxflight.optimize._driver": ("Solution", "guess_linear", "solve", "solve_batch"),
         "jaxflight.optimize._problem": ("Problem", "Transcription", "segment_rollout", "transcribe"),
+        "jaxflight.optimize._rigid_body": ("RigidBodyFlight", "fly_rigid_body"),
         "jaxflight.optimize._solver": ("Options", "SolveStatus"),
     },
 )

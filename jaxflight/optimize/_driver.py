@@ -106,7 +106,9 @@ def _constraint_names(problem: Problem) -> tuple[list[str], list[str]]:
     p = problem
     L, S, nx = p.intervals_per_segment, p.segments, p.n_state
     fixed = [i for i in range(nx) if i not in p.initial_free]
-    eq = [f"initial {p.state_names[i]}" for i in fixed] + (["fixed horizon"] if p.horizon is not None else [])
+    eq = [f"initial {p.state_names[i]}" for i in fixed]
+    eq += [f"initial {n}" for n in p.control_names] if p.initial_control is not None else []
+    eq += ["fixed horizon"] if p.horizon is not None else []
     stage_state = list(p.state_names) + [f"{n} (node continuity)" for n in p.control_names] + ["horizon copy"]
     for k in range(S):
         eq += [f"continuity of {n} at segment {k + 1}/{S}" for n in stage_state]
@@ -206,6 +208,14 @@ def _solution(problem, tr, state, data, seconds) -> Solution:
     )  # fmt: skip
 
 
+def _check_options(options: Options) -> Options:
+    if not isinstance(options, Options):
+        raise TypeError(f"options must be jaxflight.optimize.Options, got {type(options).__name__}")
+    if options.hessian not in ("exact", "bfgs"):
+        raise ValueError(f"Options.hessian must be 'exact' or 'bfgs', got {options.hessian!r}")
+    return options
+
+
 def _save_checkpoint(path: Path, state) -> None:
     leaves = jax.tree.leaves(state)
     tmp = path.with_suffix(".tmp.npz")
@@ -249,7 +259,7 @@ def solve(
         not converge returns its last iterate with its status, never raises.
     """
     states, controls, horizon = guess
-    options = options or Options.for_dtype(jnp.asarray(states).dtype)
+    options = _check_options(options or Options.for_dtype(jnp.asarray(states).dtype))
     _check_guess(problem, states, controls, horizon)
     tr, fns = _compiled(problem)
     t0 = time.perf_counter()
@@ -277,7 +287,7 @@ def solve_batch(problem: Problem, guesses, data, *, options: Options | None = No
     vmapped program. Returns a list of :class:`Solution` (one per problem; ``solve_seconds`` is
     the whole batch's)."""
     states, controls, horizon = guesses
-    options = options or Options.for_dtype(jnp.asarray(states).dtype)
+    options = _check_options(options or Options.for_dtype(jnp.asarray(states).dtype))
     _check_guess(problem, states, controls, np.asarray(horizon))
     tr, fns = _compiled(problem)
     t0 = time.perf_counter()

@@ -58,6 +58,9 @@ class Problem:
             components; their lengths fix ``n_state`` and ``n_control``.
         initial_state: ``x0(data) -> (n_state,)``: the initial state (SI).
         initial_free: components of the initial state left free (indices).
+        initial_control: ``u0(data) -> (n_control,)``: the controls at t = 0 (SI), e.g. a trim's
+            commands, so that a flight from steady flight starts without a jump in its
+            commands; None (the default): free.
         state_scale, control_scale: typical magnitudes (SI) of each component.
         control_lower, control_upper: bounds on each control at every node (SI; +-inf: none).
         control_rate_limit: bound on ``|du/dt|`` per control (SI per s; inf: none).
@@ -89,6 +92,7 @@ class Problem:
     substeps: int = 1
     controls: str = "linear"
     initial_free: Sequence[int] = ()
+    initial_control: Callable | None = None
     control_lower: Any = None
     control_upper: Any = None
     control_rate_limit: Any = None
@@ -320,6 +324,9 @@ def transcribe(problem: Problem) -> Transcription:
         xs = jnp.asarray(p.state_scale, s.dtype)
         x0 = jnp.asarray(p.initial_state(data), s.dtype)
         r = [s[fixed] - x0[fixed] / xs[fixed]]
+        if p.initial_control is not None:
+            us = jnp.asarray(p.control_scale, s.dtype)
+            r.append(s[nx : nx + nu] - jnp.asarray(p.initial_control(data), s.dtype) / us)
         if p.horizon is not None:
             r.append(s[-1:] - p.horizon / Ts)
         return jnp.concatenate(r)

@@ -19,9 +19,11 @@ second-order correction and restoration phase). What is particular here:
   elimination over the stages (a ``lax.scan``; one small LU per stage), so an
   iteration costs O(S) and vmaps over a batch of problems;
 * each stage's Hessian of the Lagrangian is exact (forward over reverse
-  differentiation of the stage function) and made positive definite by
-  mirroring its negative eigenvalues, which keeps every block invertible
-  without an inertia search;
+  differentiation of the stage function; ``Options.hessian="exact"``) or a damped
+  BFGS approximation kept per stage (``"bfgs"``: the partitioned quasi-Newton
+  update of multiple-shooting SQP, Bock & Plitt 1984, with Powell's damping),
+  which needs only the forward-mode Jacobians; the inertia of the Newton matrix
+  is counted block by block and corrected as IPOPT does;
 * everything is pure JAX: ``jit``, ``vmap`` over problems, any device.
 
 The iteration runs in chunks (:func:`advance`) so that a host loop can show
@@ -89,6 +91,10 @@ class Options(NamedTuple):
     inertia (IPOPT's delta_w^0); later attempts grow it by 8 (100 the first time)."""
     stall_iterations: int = 25
     """Iterations over which a violation that falls by less than 1 % means infeasible."""
+    hessian: str = "exact"
+    """``"exact"``: each stage's Lagrangian Hessian by forward over reverse differentiation;
+    ``"bfgs"``: a damped BFGS approximation per stage from the forward-mode Jacobians (cheaper
+    iterations, usually more of them; for models whose second derivatives are costly)."""
 
     @classmethod
     def for_dtype(cls, dtype, **changes) -> "Options":
@@ -145,6 +151,18 @@ class Filter(NamedTuple):
     theta_min: jnp.ndarray
 
 
+class QuasiNewton(NamedTuple):
+    """The per-stage BFGS approximations and the point and Jacobians they were last updated at."""
+
+    B: jnp.ndarray  # (S, nv, nv)
+    BT: jnp.ndarray  # (ns, ns)
+    v: jnp.ndarray  # (S, nv)
+    sS: jnp.ndarray  # (ns,)
+    jac: jnp.ndarray  # (S, n_out, nv)
+    jacT: jnp.ndarray  # (n_outT, ns)
+    started: jnp.ndarray  # (S + 1,) bool: the approximation has been scaled by a first update
+
+
 class SolverState(NamedTuple):
     x: Iterate
     mu: jnp.ndarray
@@ -154,6 +172,8 @@ class SolverState(NamedTuple):
     iteration: jnp.ndarray
     status: jnp.ndarray
     history: History
+    qn: QuasiNewton | None = None
+    """The BFGS approximations (``Options.hessian="bfgs"``); None with exact Hessians."""
 
 
 class Evaluation(NamedTuple):
@@ -207,33 +227,70 @@ def _jacobian_and_hessian(outputs, multipliers, v):
     return out, jac, hess
 
 
-def _derivatives(program: StageProgram, x: Iterate, data):
-    """Values, Jacobians and Lagrangian Hessians of every stage and of the terminal stage."""
+def _stage_multipliers(x: Iterate):
+    """The multipliers of each stage's outputs (s_next, g, cost) and of the terminal ones."""
+    one = jnp.ones((x.lam.shape[0], 1), x.lam.dtype)
+    return jnp.concatenate([x.lam, x.nu, one], axis=1), jnp.concatenate([x.lamT, x.nuT, one[0]])
+
+
+def _derivatives(program: StageProgram, x: Iterate, data, exact: bool = True):
+    """Values, Jacobians and (``exact``) Lagrangian Hessians of every stage and of the terminal
+    stage; without ``exact`` the Hessians are None and only forward mode runs."""
     S = program.n_stages
     ks = jnp.arange(S)
     v = jnp.concatenate([x.s[:-1], x.c], axis=1)
+    m, mT = _stage_multipliers(x)
 
-    def stage_all(k, vk, lam_k, nu_k):
+    def stage_all(k, vk, mk):
         def outputs(vv):
             s_next, g, cost = program.stage(k, vv, data)
             return jnp.concatenate([s_next, g, cost[None]])
 
-        multipliers = jnp.concatenate([lam_k, nu_k, jnp.ones((1,), vk.dtype)])
-        return _jacobian_and_hessian(outputs, multipliers, vk)
+        return _jacobian_and_hessian(outputs, mk, vk) if exact else (*_value_and_jacobian(outputs, vk), None)
 
-    out, jac, hess = jax.vmap(stage_all)(ks, v, x.lam, x.nu)
+    out, jac, hess = jax.vmap(stage_all)(ks, v, m)
 
     def terminal_all(sS):
         def outputs(ss):
             e, g, cost = program.terminal(ss, data)
             return jnp.concatenate([e, g, cost[None]])
 
-        return _jacobian_and_hessian(outputs, jnp.concatenate([x.lamT, x.nuT, jnp.ones((1,), sS.dtype)]), sS)
+        return _jacobian_and_hessian(outputs, mT, sS) if exact else (*_value_and_jacobian(outputs, sS), None)
 
     outT, jacT, hessT = terminal_all(x.s[-1])
     r0 = program.initial(x.s[0], data)
     C0 = jax.jacfwd(lambda s0: program.initial(s0, data))(x.s[0])
     return out, jac, hess, outT, jacT, hessT, r0, C0
+
+
+def _bfgs(B, step, change, started):
+    """One damped BFGS update of ``B`` (n, n) with the step ``step`` and gradient change
+    ``change``: Powell's damping keeps it positive definite, and the first update of a stage
+    starts from (y'y / s'y) I (Shanno and Phua). A negligible step leaves ``B`` as it is."""
+    yy, sy_raw = change @ change, step @ change
+    first = ~started & (sy_raw > 0) & (yy > 0)
+    Bk = B * jnp.where(first, yy / jnp.where(first, sy_raw, 1.0), 1.0)
+    Bs = Bk @ step
+    sBs = step @ Bs
+    damped = sy_raw < 0.2 * sBs
+    theta = jnp.where(damped, 0.8 * sBs / jnp.where(damped, sBs - sy_raw, 1.0), 1.0)
+    y = theta * change + (1.0 - theta) * Bs
+    sy = step @ y
+    usable = (step @ step > 1e-24) & (sBs > 0) & (sy > 0) & jnp.isfinite(sy) & jnp.isfinite(sBs)
+    new = Bk - jnp.outer(Bs, Bs) / jnp.where(usable, sBs, 1.0) + jnp.outer(y, y) / jnp.where(usable, sy, 1.0)
+    return jnp.where(usable, 0.5 * (new + new.T), B), started | usable
+
+
+def _quasi_newton(qn: QuasiNewton, x: Iterate, jac, jacT):
+    """The BFGS approximations updated to the current point, with the gradient change of each
+    stage's Lagrangian between the last point and this one at the current multipliers."""
+    v = jnp.concatenate([x.s[:-1], x.c], axis=1)
+    m, mT = _stage_multipliers(x)
+    change = jnp.einsum("koi,ko->ki", jac - qn.jac, m)
+    changeT = (jacT - qn.jacT).T @ mT
+    B, started = jax.vmap(_bfgs)(qn.B, v - qn.v, change, qn.started[:-1])
+    BT, startedT = _bfgs(qn.BT, x.s[-1] - qn.sS, changeT, qn.started[-1])
+    return QuasiNewton(B, BT, v, x.s[-1], jac, jacT, jnp.concatenate([started, startedT[None]]))
 
 
 def _split(program, out, jac, outT, jacT, ng, ne):
@@ -360,12 +417,23 @@ def initial_state(program: StageProgram, s, c, data, options: Options) -> Solver
         sig=sig, nu=mu / sig, sigT=sigT, nuT=mu / sigT,
     )  # fmt: skip
     nan = jnp.full((options.max_iter,), jnp.nan, s.dtype)
+    qn = None
+    if options.hessian == "bfgs":
+        S, ns, nv = program.n_stages, program.n_state, program.n_state + program.n_control
+        n_out, n_outT = ns + ev.g.shape[1] + 1, ev.e.shape[0] + ev.gT.shape[0] + 1
+        qn = QuasiNewton(
+            B=jnp.broadcast_to(jnp.eye(nv, dtype=s.dtype), (S, nv, nv)), BT=jnp.eye(ns, dtype=s.dtype),
+            v=jnp.concatenate([s[:-1], c], axis=1), sS=s[-1], jac=jnp.zeros((S, n_out, nv), s.dtype),
+            jacT=jnp.zeros((n_outT, ns), s.dtype), started=jnp.zeros((S + 1,), bool),
+        )  # fmt: skip
+    elif options.hessian != "exact":
+        raise ValueError(f"Options.hessian must be 'exact' or 'bfgs', got {options.hessian!r}")
     return SolverState(
         x=x, mu=mu, delta=jnp.zeros((), s.dtype),
         filter=Filter(jnp.full((FILTER_SIZE,), jnp.inf, s.dtype), jnp.full((FILTER_SIZE,), jnp.inf, s.dtype), jnp.asarray(0),
                       jnp.asarray(jnp.nan, s.dtype), jnp.asarray(jnp.nan, s.dtype)),
         iteration=jnp.asarray(0), status=jnp.asarray(int(SolveStatus.RUNNING)),
-        history=History(nan, nan, nan, nan, nan, nan, nan, nan, nan),
+        history=History(nan, nan, nan, nan, nan, nan, nan, nan, nan), qn=qn,
     )  # fmt: skip
 
 
@@ -386,7 +454,12 @@ def _iterate(program: StageProgram, data, options: Options, state: SolverState) 
     x, mu = state.x, state.mu
     ns = program.n_state
     ng, ne = x.sig.shape[1], x.lamT.shape[0]
-    out, jac, hess, outT, jacT, hessT, r0, C0 = _derivatives(program, x, data)
+    exact = options.hessian == "exact"
+    out, jac, hess, outT, jacT, hessT, r0, C0 = _derivatives(program, x, data, exact)
+    qn = state.qn
+    if not exact:
+        qn = _quasi_newton(qn, x, jac, jacT)
+        hess, hessT = qn.B, qn.BT
     (s_next, g, cost, e, gT, costT), (A, G, dl, E, GT, dlT) = _split(program, out, jac, outT, jacT, ng, ne)
     ev = Evaluation(s_next, g, cost, e, gT, costT, r0)
     grad, gradT = _lagrangian_gradients(program, x, A, G, dl, E, GT, dlT, C0)
@@ -559,7 +632,8 @@ def _iterate(program: StageProgram, data, options: Options, state: SolverState) 
     x_out = jax.tree.map(lambda a, b: jnp.where(first_iteration & finite, a, b), x_init, x_out)
     status = jnp.where(first_iteration & finite, int(SolveStatus.RUNNING), status)
     keep = keep & ~(first_iteration & finite)
-    return SolverState(x=x_out, mu=mu, delta=delta, filter=new_filter, iteration=i + jnp.where(keep, 0, 1), status=status, history=history)
+    return SolverState(x=x_out, mu=mu, delta=delta, filter=new_filter, iteration=i + jnp.where(keep, 0, 1), status=status,
+                       history=history, qn=qn)  # fmt: skip
 
 
 def advance(program: StageProgram, data, options: Options, state: SolverState, n_iterations) -> SolverState:

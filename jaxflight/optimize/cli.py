@@ -3,7 +3,9 @@
 Writes ``DIR/solution.json`` (status, objective, horizon, iterations, violations, the most
 violated constraint, the transcription, timings), ``DIR/solution.npz`` (node times, states,
 controls, the per-iteration history), ``DIR/report.md`` and figures (``profile.png``,
-``states.png``, ``controls.png``, ``convergence.png``). A killed run leaves
+``states.png``, ``controls.png``, ``convergence.png``; for the F-16 problems also
+``rigid_body.png`` and ``rigid_body.json``: the optimal schedule flown by the rigid-body F-16 under
+the autopilots, against the optimal path). A killed run leaves
 ``DIR/checkpoint.npz`` and resumes from it when started again with the same options.
 """
 
@@ -20,9 +22,16 @@ from jaxflight.cli import positive_int
 
 PROBLEMS = {
     "bryson": "Bryson's minimum time to climb of a supersonic interceptor: 100 m, Mach 0.4 to 20 km, Mach 1, level",
+    "f16-reversal": "the F-16's minimum-time 180 deg heading reversal at 3,000 m, 200 m/s, at most 7 g "
+    "(point-mass model, flown by the rigid body)",
+    "f16-climb": "the F-16's minimum-time climb from 3,000 m, 200 m/s to 9,000 m, 250 m/s, level "
+    "(point-mass model, flown by the rigid body)",
 }
-MAX_RK4_DT = 0.1
-"""Largest RK4 step (s) a built-in problem may be transcribed with at its initial horizon guess."""
+DEFAULTS = {"bryson": (1000, 4, 350.0), "f16-reversal": (100, 10, 15.0), "f16-climb": (200, 10, 60.0)}
+"""Per problem: default intervals, RK4 steps per interval, and the horizon (s) of its initial guess."""
+MAX_RK4_DT = {"bryson": 0.1, "f16-reversal": 0.02, "f16-climb": 0.02}
+"""Largest RK4 step (s) a built-in problem may be transcribed with at its initial horizon guess (the
+F-16 problems' rigid-body flight steps at the same dt, and its autopilots' inner loops need 0.02 s)."""
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -35,10 +44,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )  # fmt: skip
     opt.add_argument("problem", choices=sorted(PROBLEMS), help="the built-in problem")
     opt.add_argument("--out", metavar="DIR", required=True, help="results folder (made if missing; a checkpoint there resumes)")
-    opt.add_argument("--intervals", type=positive_int, default=1000, help="control intervals (default 1000)")
+    opt.add_argument("--intervals", type=positive_int,
+                     help="control intervals (default: bryson 1000, f16-reversal 100, f16-climb 200)")  # fmt: skip
     opt.add_argument("--segments", type=positive_int,
                      help="shooting segments, dividing the intervals (default: 5 intervals each, or 1 if 5 does not divide)")  # fmt: skip
-    opt.add_argument("--substeps", type=positive_int, default=4, help="RK4 steps per interval (default 4)")
+    opt.add_argument("--substeps", type=positive_int, help="RK4 steps per interval (default: bryson 4, F-16 problems 10)")
     opt.add_argument("--max-iter", type=positive_int, default=300, help="interior-point iterations at most (default 300)")
     opt.add_argument("--quiet", action="store_true", help="no progress bar")
     opt.set_defaults(run=run_command)
@@ -47,19 +57,21 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def _check(args) -> None:
     """Refuse, before anything compiles, what cannot be transcribed as asked."""
+    intervals, substeps, guess_horizon = DEFAULTS[args.problem]
+    args.intervals = intervals if args.intervals is None else args.intervals
+    args.substeps = substeps if args.substeps is None else args.substeps
     if args.segments is None:
         args.segments = args.intervals // 5 if args.intervals % 5 == 0 else args.intervals
     if args.intervals % args.segments:
         raise ValueError(f"--segments {args.segments} must divide --intervals {args.intervals}")
-    guess_horizon = 350.0  # s, the bryson guess (problems.bryson_guess)
-    dt = guess_horizon / (args.intervals * args.substeps)
-    if dt > MAX_RK4_DT:
-        need = math.ceil(guess_horizon / (MAX_RK4_DT * args.intervals))
-        raise ValueError(f"RK4 step {dt:.3f} s at the initial horizon ({guess_horizon:g} s) exceeds {MAX_RK4_DT} s: "
+    dt, limit = guess_horizon / (args.intervals * args.substeps), MAX_RK4_DT[args.problem]
+    if dt > limit:
+        need = math.ceil(guess_horizon / (limit * args.intervals))
+        raise ValueError(f"RK4 step {dt:.3f} s at the initial horizon ({guess_horizon:g} s) exceeds {limit} s: "
                          f"use --substeps {need} or more intervals")  # fmt: skip
 
 
-def write_outputs(out: Path, problem, solution, transcription: dict) -> None:
+def write_outputs(out: Path, problem, solution, transcription: dict, extra: list[str] = ()) -> None:
     """solution.json, solution.npz, figures and report.md in ``out``."""
     import numpy as np
 
@@ -88,6 +100,7 @@ def write_outputs(out: Path, problem, solution, transcription: dict) -> None:
         f"| solve time (compilation included) | {solution.solve_seconds:.1f} s |", "",
     ]  # fmt: skip
     lines += [f"![{name}]({name}.png)" for name in figures]
+    lines += ["", *extra] if extra else []
     (out / "report.md").write_text("\n".join(lines) + "\n")
 
 
@@ -149,6 +162,70 @@ def _figures(out: Path, problem, solution) -> list[str]:
     return made
 
 
+def _setup(args):
+    """(problem, data, guess, options) of the chosen problem."""
+    from jaxflight import optimize
+    from jaxflight.optimize import problems
+
+    if args.problem == "bryson":
+        problem = problems.bryson_min_time_climb(args.intervals, args.segments, args.substeps)
+        data = problems.bryson_data()
+        return problem, data, problems.bryson_guess(problem, data), optimize.Options(max_iter=args.max_iter)
+    if args.problem == "f16-reversal":
+        problem = problems.f16_heading_reversal(args.intervals, args.segments, args.substeps)
+        data = problems.f16_data()
+        guess = problems.f16_reversal_guess(problem, data)
+    else:
+        problem = problems.f16_min_time_climb(args.intervals, args.segments, args.substeps)
+        data = problems.f16_data(params_at=problems.F16_CLIMB_PARAMS_AT)
+        guess = problems.f16_climb_guess(problem, data)
+    # the point-mass model's second derivatives cost ~20x its Jacobians: BFGS iterations are cheaper
+    return problem, data, guess, optimize.Options(max_iter=max(args.max_iter, 800), hessian="bfgs")
+
+
+def write_rigid_body(out: Path, flight) -> list[str]:
+    """rigid_body.json and rigid_body.png of a :class:`~jaxflight.optimize.RigidBodyFlight`; the report's lines."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    record = {
+        "status": flight.status, "max_horizontal_distance_m": flight.max_horizontal_distance,
+        "max_vertical_distance_m": flight.max_vertical_distance, "peak_load_factor_g": flight.peak_load_factor,
+        "peak_surfaces_deg": dict(zip(("elevator", "aileron", "rudder"), np.degrees(flight.peak_surfaces).tolist())),
+        "terminal": {n: {"point_mass": float(a), "rigid_body": float(b)}
+                     for n, a, b in zip(flight.terminal_names, flight.terminal_point_mass, flight.terminal_rigid_body)},
+    }  # fmt: skip
+    (out / "rigid_body.json").write_text(json.dumps(record, indent=1) + "\n")
+    fig = plt.figure(figsize=(11, 4.2))
+    ax3 = fig.add_subplot(1, 3, 1, projection="3d")
+    ax_plan, ax_dist = fig.add_subplot(1, 3, 2), fig.add_subplot(1, 3, 3)
+    for path, label, style in ((flight.point_mass, "point mass (optimal)", "-"), (flight.rigid_body, "rigid body", "--")):
+        ax3.plot(path[:, 4], path[:, 3], path[:, 5], style, label=label)
+        ax_plan.plot(path[:, 4], path[:, 3], style, label=label)
+    ax3.set_xlabel("east (m)")
+    ax3.set_ylabel("north (m)")
+    ax3.set_zlabel("h (m)")
+    ax_plan.set_xlabel("east (m)")
+    ax_plan.set_ylabel("north (m)")
+    ax_plan.set_aspect("equal", adjustable="datalim")
+    ax_plan.legend(fontsize=8)
+    ax_dist.plot(flight.time, flight.horizontal_distance, label="horizontal")
+    ax_dist.plot(flight.time, flight.vertical_distance, label="vertical")
+    ax_dist.set_xlabel("time (s)")
+    ax_dist.set_ylabel("distance between them (m)")
+    ax_dist.legend(fontsize=8)
+    for ax in (ax_plan, ax_dist):
+        ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "rigid_body.png", dpi=120)
+    plt.close(fig)
+    return ["## Flown by the rigid-body F-16 (autopilots of the comparison study)", "", "```", flight.summary(), "```", "",
+            "![rigid_body](rigid_body.png)"]  # fmt: skip
+
+
 def run_command(args: argparse.Namespace) -> int:
     _check(args)
     out = Path(args.out)
@@ -158,21 +235,21 @@ def run_command(args: argparse.Namespace) -> int:
     jax.config.update("jax_enable_x64", True)  # the solve runs in float64
 
     from jaxflight import optimize
-    from jaxflight.optimize import problems
 
-    problem = problems.bryson_min_time_climb(args.intervals, args.segments, args.substeps)
-    data = problems.bryson_data()
-    guess = problems.bryson_guess(problem, data)
+    problem, data, guess, options = _setup(args)
     checkpoint = out / "checkpoint.npz"
     if checkpoint.exists():
         print(f"jaxflight optimize: resuming from {checkpoint}", file=sys.stderr)
     t = time.perf_counter()
-    solution = optimize.solve(
-        problem, guess, data, options=optimize.Options(max_iter=args.max_iter), progress=not args.quiet, checkpoint=checkpoint
-    )
+    solution = optimize.solve(problem, guess, data, options=options, progress=not args.quiet, checkpoint=checkpoint)
     transcription = {"intervals": args.intervals, "segments": args.segments, "substeps": args.substeps,
-                     "rk4_dt_s": solution.horizon / (args.intervals * args.substeps)}  # fmt: skip
-    write_outputs(out, problem, solution, transcription)
+                     "rk4_dt_s": solution.horizon / (args.intervals * args.substeps), "hessian": options.hessian}  # fmt: skip
+    extra = []
+    if args.problem.startswith("f16"):
+        flight = optimize.fly_rigid_body(problem, solution, data)
+        extra = write_rigid_body(out, flight)
+        print(flight.summary())
+    write_outputs(out, problem, solution, transcription, extra)
     print(solution.message())
     print(f"wrote {out}/solution.json, solution.npz, report.md and figures in {time.perf_counter() - t:.1f} s")
     return 0 if solution.converged else 1

@@ -73,3 +73,191 @@ def bryson_guess(problem: Problem, data: dict):
     states = x0[None] + jnp.linspace(0.0, 1.0, problem.intervals + 1, dtype=x0.dtype)[:, None] * (final - x0)[None]
     controls = jnp.full((problem.intervals + 1, 1), np.radians(1.0), x0.dtype)
     return states, controls, jnp.asarray(350.0, x0.dtype)
+
+
+# ---------------------------------------------------------------- the F-16 with the point-mass model
+
+F16_STATE_NAMES = (
+    "V (m/s)", "gamma (rad)", "psi (rad)", "x north (m)", "y east (m)", "h (m)", "alpha (rad)", "beta (rad)", "phi (rad)",
+    "phi_rate (rad/s)",
+)  # fmt: skip
+"""The optimised state of the F-16 problems: :class:`jaxflight.point_mass.State` without its power
+state, which at full throttle is a known function of time (:func:`jaxflight.engine.power_history`)."""
+F16_CONTROL_NAMES = ("alpha_c (rad)", "phi_c (rad)")
+"""The controls of the F-16 problems: the point-mass model's alpha and bank commands. The sideslip
+command is 0 (coordinated flight: the point mass would use the tables' side force at the sideslip
+limits to roll faster, which the rigid body's rudder cannot give), the thrust command is above
+the engine's maximum (full afterburner, throttle 1)."""
+_PM_FIELDS = ("V", "gamma", "psi", "x", "y", "h", "alpha", "beta", "phi", "phi_rate")
+POWER_DT = 1e-3
+"""Step (s) of the tabulated power history of the F-16 problems."""
+FULL_THRUST = 2.0e5
+"""Thrust command (N) above the F100's maximum thrust everywhere: the throttle is 1."""
+_POWER_SPAN = 12.0  # s: by then the power is within 1e-9 % of 100 from any start
+
+
+def f16_data(altitude: float = 3000.0, airspeed: float = 200.0, *, params=None, params_at=None, dtype=jnp.float64) -> dict:
+    """The data of an F-16 problem starting in trimmed level flight at ``altitude`` (m) and
+    ``airspeed`` (m/s), heading north.
+
+    ``params``: point-mass params (default the shipped calibration at ``params_at``, an
+    (altitude m, airspeed m/s) pair, default the start condition; the tables interpolated by
+    cubic splines, :meth:`~jaxflight.point_mass.Params.smooth`). Returns a dict: ``params``,
+    ``initial`` (the trim's state without power, SI), ``initial_command`` (its alpha and bank
+    commands, rad, which the problems' commands start from), ``trim`` (the
+    :class:`~jaxflight.point_mass.TrimResult`) and ``power`` (the power history at full throttle
+    from the trim's power, every :data:`POWER_DT` s)."""
+    from jaxflight import engine
+    from jaxflight import point_mass as pm
+
+    if params is None:
+        h, v = params_at if params_at is not None else (altitude, airspeed)
+        params = pm.calibrated_params(h, v, dtype=dtype).smooth()
+    trim = pm.trim(params, airspeed, altitude)
+    state = trim.state
+    if state.phi_rate is None:
+        state = state.replace(phi_rate=jnp.zeros((), dtype))
+    return {
+        "params": params, "trim": trim,
+        "initial": jnp.stack([jnp.asarray(getattr(state, n), dtype) for n in _PM_FIELDS]),
+        "initial_command": jnp.stack([jnp.asarray(trim.command.alpha, dtype), jnp.asarray(trim.command.phi, dtype)]),
+        "power": engine.power_history(jnp.asarray(trim.state.power, dtype), 1.0, _POWER_SPAN, POWER_DT),
+    }  # fmt: skip
+
+
+def f16_state(x, t, data):
+    """The :class:`jaxflight.point_mass.State` of an F-16 problem's state ``x`` at time ``t`` (s):
+    the power read from the full-throttle history (linear between its samples)."""
+    from jaxflight import point_mass as pm
+
+    table = data["power"]
+    s = jnp.clip(t / POWER_DT, 0.0, table.shape[0] - 1.0)
+    i = jnp.clip(jnp.floor(s), 0, table.shape[0] - 2).astype(jnp.int32)
+    power = table[i] + (s - i) * (table[i + 1] - table[i])
+    fields = dict(zip(_PM_FIELDS, (x[k] for k in range(len(_PM_FIELDS)))))
+    if data["params"].tau_phi_rate is None:
+        fields["phi_rate"] = None
+    return pm.State(power=power, **fields)
+
+
+def _f16_command(u):
+    from jaxflight import point_mass as pm
+
+    return pm.Command(u[0], jnp.zeros((), u.dtype), u[1], jnp.asarray(FULL_THRUST, u.dtype))
+
+
+def _f16_dynamics(x, u, t, data):
+    from jaxflight import point_mass as pm
+
+    rates, _ = pm.vector_field(data["params"], f16_state(x, t, data), _f16_command(u))
+    zero = jnp.zeros((), x.dtype)
+    return jnp.stack([zero if getattr(rates, n) is None else getattr(rates, n) for n in _PM_FIELDS])
+
+
+def _f16_path(x, u, t, data):
+    from jaxflight import point_mass as pm
+
+    p = data["params"]
+    state = f16_state(x, t, data)
+    aux = pm.loads(p, state, u[0])
+    load = (aux.lift_prime + aux.thrust * jnp.sin(state.alpha)) / (p.mass * p.g)
+    return jnp.stack([load, aux.air.alpha, aux.air.beta, x[5]])
+
+
+_DEG = np.pi / 180.0
+F16_COMMAND_RATE_LIMIT = (20.0 * _DEG, 90.0 * _DEG)
+"""Largest rates (rad/s) of the alpha and bank commands of the F-16 problems: the
+point-mass model would follow commands that jump (its lags have no limits), the rigid body's
+autopilots and actuators do not."""
+_F16_PATH_NAMES = ("load factor (g)", "alpha_eff (rad)", "beta_eff (rad)", "h (m)")
+
+
+def _f16_problem(name, terminal, terminal_names, terminal_scale, *, max_load_factor, intervals, segments, substeps,
+                 time_scale, horizon_bounds, altitude_floor=100.0) -> Problem:  # fmt: skip
+    # the calibrated tables span alpha_eff -10 .. 20 deg and beta_eff -7.5 .. 7.5 deg
+    return Problem(
+        dynamics=_f16_dynamics, state_names=F16_STATE_NAMES, control_names=F16_CONTROL_NAMES,
+        initial_state=lambda data: data["initial"], initial_control=lambda data: data["initial_command"],
+        state_scale=[200.0, 0.3, 3.0, 3000.0, 3000.0, 3000.0, 0.1, 0.05, 1.0, 1.0],
+        control_scale=[0.1, 1.0], time_scale=time_scale,
+        intervals=intervals, segments=segments, substeps=substeps,
+        control_lower=[-10.0 * _DEG, -np.pi], control_upper=[20.0 * _DEG, np.pi],
+        control_rate_limit=F16_COMMAND_RATE_LIMIT, path=_f16_path, path_names=_F16_PATH_NAMES,
+        path_lower=[-3.0, -10.0 * _DEG, -7.5 * _DEG, altitude_floor], path_upper=[max_load_factor, 20.0 * _DEG, 7.5 * _DEG, np.inf],
+        path_scale=[max_load_factor, 0.1, 0.1, 3000.0],
+        terminal=terminal, terminal_names=terminal_names, terminal_scale=terminal_scale,
+        minimize_time=True, cost_scale=time_scale, horizon=None, horizon_bounds=horizon_bounds, name=name,
+    )  # fmt: skip
+
+
+def f16_heading_reversal(intervals: int = 500, segments: int = 100, substeps: int = 4, *, max_load_factor: float = 7.0,
+                         altitude: float = 3000.0, airspeed: float = 200.0) -> Problem:  # fmt: skip
+    """The F-16's minimum-time heading reversal (the paper's point-mass model, shipped calibration):
+    from trimmed level flight heading north at ``altitude`` (m), ``airspeed`` (m/s), to heading
+    south at the same altitude and speed, level and wings level (bank and bank rate 0), at full afterburner, with the
+    load factor at most ``max_load_factor`` (g) and alpha_eff, beta_eff within the tables. Pair it
+    with :func:`f16_data` and :func:`f16_reversal_guess`."""
+
+    def terminal(x, u, T, data):
+        return jnp.stack([x[0] - airspeed, x[1], x[2] - np.pi, x[5] - altitude, x[8], x[9]])
+
+    return _f16_problem(
+        "f16_heading_reversal", terminal, ("V (m/s)", "gamma (rad)", "psi (rad)", "h (m)", "phi (rad)", "phi_rate (rad/s)"),
+        [airspeed, 0.3, 3.0, 1000.0, 1.0, 1.0], max_load_factor=max_load_factor, intervals=intervals, segments=segments,
+        substeps=substeps, time_scale=15.0, horizon_bounds=(3.0, 120.0),
+    )  # fmt: skip
+
+
+def f16_reversal_guess(problem: Problem, data: dict, horizon: float = 15.0):
+    """A level turn at constant rate through 180 deg in ``horizon`` (s), banked 70 deg."""
+    x0, N = data["initial"], problem.intervals
+    s = jnp.linspace(0.0, 1.0, N + 1, dtype=x0.dtype)
+    radius = x0[0] * horizon / np.pi
+    bank, alpha = 70.0 * _DEG, 12.0 * _DEG
+    states = jnp.tile(x0, (N + 1, 1))
+    states = states.at[:, 2].set(np.pi * s).at[:, 3].set(radius * jnp.sin(np.pi * s)).at[:, 4].set(radius * (1 - jnp.cos(np.pi * s)))
+    states = states.at[:, 6].set(alpha).at[:, 8].set(bank)
+    controls = jnp.tile(jnp.asarray([alpha, bank], x0.dtype), (N + 1, 1))
+    return states, controls, jnp.asarray(horizon, x0.dtype)
+
+
+F16_CLIMB_PARAMS_AT = (6000.0, 225.0)
+"""(altitude m, airspeed m/s) at which the climb's point-mass params are taken from the shipped
+calibration (interpolated): the middle of the climb. The params do not follow the flight."""
+
+
+def f16_min_time_climb(intervals: int = 500, segments: int = 100, substeps: int = 20, *, final_altitude: float = 9000.0,
+                       final_airspeed: float = 250.0, max_load_factor: float = 7.0) -> Problem:  # fmt: skip
+    """The F-16's minimum-time climb (the paper's point-mass model, shipped calibration): from
+    trimmed level flight (:func:`f16_data`, default 3,000 m, 200 m/s) to level flight at
+    ``final_altitude`` (m) and ``final_airspeed`` (m/s), wings level (bank and bank rate 0), at full afterburner, with the
+    load factor at most ``max_load_factor`` (g) and alpha_eff, beta_eff within the tables. Pair it
+    with :func:`f16_data` and :func:`f16_climb_guess`."""
+
+    def terminal(x, u, T, data):
+        return jnp.stack([x[0] - final_airspeed, x[1], x[5] - final_altitude, x[8], x[9]])
+
+    return _f16_problem(
+        "f16_min_time_climb", terminal, ("V (m/s)", "gamma (rad)", "h (m)", "phi (rad)", "phi_rate (rad/s)"),
+        [final_airspeed, 0.3, 3000.0, 1.0, 1.0],
+        max_load_factor=max_load_factor, intervals=intervals, segments=segments, substeps=substeps, time_scale=60.0,
+        horizon_bounds=(10.0, 600.0),
+    )  # fmt: skip
+
+
+def f16_climb_guess(problem: Problem, data: dict, final_altitude: float = 9000.0, final_airspeed: float = 250.0,
+                    horizon: float = 60.0):  # fmt: skip
+    """A climb along a smooth flight-path-angle bump (peak 30 deg) to the final altitude, speed
+    linear, in ``horizon`` (s), alpha 4 deg."""
+    x0, N = data["initial"], problem.intervals
+    s = jnp.linspace(0.0, 1.0, N + 1, dtype=x0.dtype)
+    rise = final_altitude - x0[5]
+    h = x0[5] + rise * (s - jnp.sin(2 * np.pi * s) / (2 * np.pi))
+    V = x0[0] + (final_airspeed - x0[0]) * s
+    climb_rate = rise * (1 - jnp.cos(2 * np.pi * s)) / horizon
+    gamma = jnp.arcsin(jnp.clip(climb_rate / V, -1.0, 1.0))
+    x = jnp.concatenate([jnp.zeros(1, x0.dtype), jnp.cumsum(0.5 * (V[1:] * jnp.cos(gamma[1:]) + V[:-1] * jnp.cos(gamma[:-1])) * horizon / N)])
+    alpha = 4.0 * _DEG
+    states = jnp.tile(x0, (N + 1, 1)).at[:, 0].set(V).at[:, 1].set(gamma).at[:, 3].set(x).at[:, 5].set(h).at[:, 6].set(alpha)
+    controls = jnp.tile(jnp.asarray([alpha, 0.0], x0.dtype), (N + 1, 1))
+    return states, controls, jnp.asarray(horizon, x0.dtype)

@@ -100,6 +100,14 @@ class Params:
         value = concrete(self.tau_phi_rate)
         return value is None or float(value) != 0.0
 
+    def smooth(self) -> "Params":
+        """These params with C_L, C_D, C_C interpolated by natural cubic splines through the same
+        nodes instead of bilinearly: twice continuously differentiable in alpha_eff and beta_eff,
+        for trajectory optimisation (an optimum of piecewise-linear tables sits on a breakpoint,
+        where the derivatives jump and Newton's method does not converge). Between nodes the
+        coefficients differ from the bilinear ones by the tables' curvature."""
+        return self.replace(**{n: getattr(self, n).replace(interpolation="cubic") for n in ("cl", "cd", "cc")})
+
     def coefficients(self) -> Table2D:
         """C_L, C_D, C_C as one table with a trailing axis of 3 (one lookup)."""
         return stack(self.cl, self.cd, self.cc)
