@@ -142,6 +142,19 @@ def batch(problem, n, seed=0) -> dict:
     }  # fmt: skip
 
 
+def print_derivatives(d: dict, what: str) -> None:
+    """One line of :func:`derivative_cost`'s figures."""
+    print(f"  one forward evaluation of {what} {1000 * d['forward_s']:.1f} ms; Jacobians {d['jacobians_over_forward']:.1f}x, "
+          f"Jacobians + exact Hessians {d['derivatives_over_forward']:.1f}x that")  # fmt: skip
+
+
+def write_json(path: Path | None, result: dict) -> None:
+    """The results JSON at ``path`` (folders made), if one is given."""
+    if path:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(result, indent=1) + "\n")
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--intervals", type=int, default=1000)
@@ -175,9 +188,7 @@ def main(argv=None) -> dict:
         r = result["ipopt"]
         print(f"  against IPOPT: t_f {100 * r['t_f_relative_difference']:+.5f} %, altitude within {r['max_altitude_difference_m']:.2f} m, "
               f"speed within {r['max_speed_difference_m_s']:.3f} m/s")  # fmt: skip
-    d = result["derivatives"]
-    print(f"  one forward evaluation of all segments {1000 * d['forward_s']:.1f} ms; Jacobians {d['jacobians_over_forward']:.1f}x, "
-          f"Jacobians + Hessians {d['derivatives_over_forward']:.1f}x that")  # fmt: skip
+    print_derivatives(result["derivatives"], "all segments")
     if args.mesh:
         result["mesh"] = []
         for n in (250, 500, 2000):
@@ -189,9 +200,7 @@ def main(argv=None) -> dict:
         result["batch"] = b
         print(f"  batch of {b['problems']}: {b['converged']} converged, second call {b['second_call_s']:.1f} s "
               f"(first {b['first_call_s']:.1f} s), {b['problems_per_minute']:.1f} problems per minute")  # fmt: skip
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=1) + "\n")
+    write_json(args.json, result)
     return result
 
 

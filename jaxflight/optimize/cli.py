@@ -27,7 +27,7 @@ PROBLEMS = {
     "f16-climb": "the F-16's minimum-time climb from 3,000 m, 200 m/s to 9,000 m, 250 m/s, level "
     "(point-mass model, flown by the rigid body)",
 }
-DEFAULTS = {"bryson": (1000, 4, 350.0), "f16-reversal": (100, 10, 15.0), "f16-climb": (200, 10, 60.0)}
+DEFAULTS = {"bryson": (1000, 4, 350.0), "f16-reversal": (100, 10, 15.0), "f16-climb": (300, 10, 60.0)}
 """Per problem: default intervals, RK4 steps per interval, and the horizon (s) of its initial guess."""
 MAX_RK4_DT = {"bryson": 0.1, "f16-reversal": 0.02, "f16-climb": 0.02}
 """Largest RK4 step (s) a built-in problem may be transcribed with at its initial horizon guess (the
@@ -45,11 +45,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     opt.add_argument("problem", choices=sorted(PROBLEMS), help="the built-in problem")
     opt.add_argument("--out", metavar="DIR", required=True, help="results folder (made if missing; a checkpoint there resumes)")
     opt.add_argument("--intervals", type=positive_int,
-                     help="control intervals (default: bryson 1000, f16-reversal 100, f16-climb 200)")  # fmt: skip
+                     help="control intervals (default: bryson 1000, f16-reversal 100, f16-climb 300)")  # fmt: skip
     opt.add_argument("--segments", type=positive_int,
                      help="shooting segments, dividing the intervals (default: 5 intervals each, or 1 if 5 does not divide)")  # fmt: skip
     opt.add_argument("--substeps", type=positive_int, help="RK4 steps per interval (default: bryson 4, F-16 problems 10)")
-    opt.add_argument("--max-iter", type=positive_int, default=300, help="interior-point iterations at most (default 300)")
+    opt.add_argument("--max-iter", type=positive_int,
+                     help="interior-point iterations at most (default: bryson 300, F-16 problems 1500, their BFGS needs more)")  # fmt: skip
     opt.add_argument("--quiet", action="store_true", help="no progress bar")
     opt.set_defaults(run=run_command)
     return opt
@@ -170,7 +171,7 @@ def _setup(args):
     if args.problem == "bryson":
         problem = problems.bryson_min_time_climb(args.intervals, args.segments, args.substeps)
         data = problems.bryson_data()
-        return problem, data, problems.bryson_guess(problem, data), optimize.Options(max_iter=args.max_iter)
+        return problem, data, problems.bryson_guess(problem, data), optimize.Options(max_iter=args.max_iter or 300)
     if args.problem == "f16-reversal":
         problem = problems.f16_heading_reversal(args.intervals, args.segments, args.substeps)
         data = problems.f16_data()
@@ -180,7 +181,7 @@ def _setup(args):
         data = problems.f16_data(params_at=problems.F16_CLIMB_PARAMS_AT)
         guess = problems.f16_climb_guess(problem, data)
     # the point-mass model's second derivatives cost ~20x its Jacobians: BFGS iterations are cheaper
-    return problem, data, guess, optimize.Options(max_iter=max(args.max_iter, 800), hessian="bfgs")
+    return problem, data, guess, optimize.Options(max_iter=args.max_iter or 1500, hessian="bfgs")
 
 
 def write_rigid_body(out: Path, flight) -> list[str]:

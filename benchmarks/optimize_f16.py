@@ -1,0 +1,96 @@
+"""The F-16 problems of jaxflight.optimize (point-mass model), flown by the rigid body.
+
+What is measured (one process, float64, BFGS Hessians as the command uses):
+* the minimum-time heading reversal and climb at a transcription given on the command line:
+  first call (compilation included), iterations, time per iteration, the horizon, the
+  constraint violation;
+* the rigid body flying each optimum (optimize.fly_rigid_body): largest horizontal and vertical
+  distance from the optimal path, terminal residuals of both, peak load factor and deflections;
+* the cost of derivatives of the reversal's segments: one forward evaluation, the forward-mode
+  Jacobians (what a BFGS iteration needs) and the Jacobians with exact Hessians.
+
+Run:
+    python benchmarks/optimize_f16.py --json benchmarks/results/optimize_f16.json
+    python benchmarks/optimize_f16.py --only reversal --reversal 500x20    # 10,000 RK4 steps
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import jax
+
+jax.config.update("jax_enable_x64", True)  # the benchmark's edge: the solve runs in float64
+
+import numpy as np  # noqa: E402
+from optimize_bryson import _machine, derivative_cost, print_derivatives, write_json  # noqa: E402
+
+from jaxflight import optimize  # noqa: E402
+from jaxflight.optimize import problems  # noqa: E402
+
+
+def _size(text: str) -> tuple[int, int]:
+    intervals, substeps = (int(v) for v in text.lower().split("x"))
+    return intervals, substeps
+
+
+def run(name: str, intervals: int, substeps: int, segments: int | None = None) -> dict:
+    segments = segments or intervals // 5
+    if name == "reversal":
+        problem = problems.f16_heading_reversal(intervals, segments, substeps)
+        data = problems.f16_data()
+        guess = problems.f16_reversal_guess(problem, data)
+    else:
+        problem = problems.f16_min_time_climb(intervals, segments, substeps)
+        data = problems.f16_data(params_at=problems.F16_CLIMB_PARAMS_AT)
+        guess = problems.f16_climb_guess(problem, data)
+    options = optimize.Options(hessian="bfgs", max_iter=1500)
+    t = time.perf_counter()
+    sol = optimize.solve(problem, guess, data, options=options, progress=False)
+    wall = time.perf_counter() - t
+    flight = optimize.fly_rigid_body(problem, sol, data)
+    steps = intervals * substeps
+    record = {
+        "problem": problem.name, "intervals": intervals, "segments": segments, "substeps": substeps, "rk4_steps": steps,
+        "rk4_dt_s": sol.horizon / steps, "status": sol.status.name.lower(), "iterations": sol.iterations,
+        "horizon_s": sol.horizon, "max_violation": sol.max_violation, "optimality": sol.optimality,
+        "first_call_s": wall, "seconds_per_iteration_incl_compile": wall / max(sol.iterations, 1),
+        "rigid_body": {
+            "status": flight.status, "max_horizontal_distance_m": flight.max_horizontal_distance,
+            "max_vertical_distance_m": flight.max_vertical_distance, "peak_load_factor_g": flight.peak_load_factor,
+            "peak_surfaces_deg": np.degrees(flight.peak_surfaces).tolist(),
+            "terminal": {n: [float(a), float(b)] for n, a, b in zip(flight.terminal_names, flight.terminal_point_mass,
+                                                                    flight.terminal_rigid_body)},
+        },
+    }  # fmt: skip
+    print(f"{problem.name}, {intervals} intervals x {substeps} RK4 steps ({steps} steps, dt {record['rk4_dt_s']:.4f} s), "
+          f"{segments} segments: {record['status']} in {sol.iterations} iterations, horizon {sol.horizon:.4f} s, "
+          f"violation {sol.max_violation:.1e}, {wall:.1f} s with compilation")  # fmt: skip
+    print("  " + flight.summary().replace("\n", "\n  "))
+    return record, (problem, data, guess)
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--reversal", type=_size, default=(100, 10), help="INTERVALSxSUBSTEPS (default 100x10)")
+    ap.add_argument("--climb", type=_size, default=(300, 10), help="INTERVALSxSUBSTEPS (default 300x10)")
+    ap.add_argument("--only", choices=("reversal", "climb"), help="solve one problem (and skip the derivative cost)")
+    ap.add_argument("--json", type=Path)
+    args = ap.parse_args(argv)
+    result = {"benchmark": "optimize_f16", "date": time.strftime("%Y-%m-%d"), "machine": _machine(),
+              "cpu_count": jax.device_count(), "jax": jax.__version__, "hessian": "bfgs"}  # fmt: skip
+    if args.only != "climb":
+        result["reversal"], reversal = run("reversal", *args.reversal)
+    if args.only != "reversal":
+        result["climb"], _ = run("climb", *args.climb)
+    if args.only is None:
+        result["reversal_derivatives"] = derivative_cost(*reversal)
+        print_derivatives(result["reversal_derivatives"], "the reversal's segments")
+    write_json(args.json, result)
+    return result
+
+
+if __name__ == "__main__":
+    main()
