@@ -56,6 +56,7 @@ import pytest  # noqa: E402
 LONGEST_FIRST = (
     "test_sweep",  # ~250 s with its notebook, subprocess runs
     "test_calibrate",  # ~180 s with its notebook
+    "test_optimize_f16",  # ~100 s: the F-16 reversal solved and flown by the rigid body
     "test_optimize",  # ~150-200 s with its notebook: Bryson's problem and the brachistochrone
     "test_simulate",  # ~140 s, many small F-16 tests
     "test_point_mass",  # ~150 s
