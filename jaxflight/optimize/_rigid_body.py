@@ -99,6 +99,8 @@ def fly_rigid_body(problem, solution, data: dict, *, f16_params=None, gains=None
     path = result.path
     time = np.asarray(result.time)
     rb = np.stack([np.asarray(getattr(path, k)) for k in ("V", "gamma", "psi", "x", "y", "h")], axis=1)
+    rb[:, 2] = np.unwrap(rb[:, 2])  # the course as it turns (the path's is wrapped to +-pi)
+    rb[:, 2] += 2.0 * np.pi * np.round((solution.states[0, 2] - rb[0, 2]) / (2.0 * np.pi))
     pm = np.stack([np.interp(time, solution.time, solution.states[:, i]) for i in range(6)], axis=1)
     horizontal = np.hypot(rb[:, 3] - pm[:, 3], rb[:, 4] - pm[:, 4])
     vertical = np.abs(rb[:, 5] - pm[:, 5])
