@@ -38,14 +38,7 @@ def _size(text: str) -> tuple[int, int]:
 
 def run(name: str, intervals: int, substeps: int, segments: int | None = None) -> dict:
     segments = segments or intervals // 5
-    if name == "reversal":
-        problem = problems.f16_heading_reversal(intervals, segments, substeps)
-        data = problems.f16_data()
-        guess = problems.f16_reversal_guess(problem, data)
-    else:
-        problem = problems.f16_min_time_climb(intervals, segments, substeps)
-        data = problems.f16_data(params_at=problems.F16_CLIMB_PARAMS_AT)
-        guess = problems.f16_climb_guess(problem, data)
+    problem, data, guess = problems.f16_problem(name, intervals, segments, substeps)
     options = optimize.Options(hessian="bfgs", max_iter=1500)
     t = time.perf_counter()
     sol = optimize.solve(problem, guess, data, options=options, progress=False)

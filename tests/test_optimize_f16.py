@@ -37,16 +37,11 @@ def test_the_heading_reversal_converges_within_its_bounds(reversal):
     fastest = np.pi / (G * np.sqrt(7.0**2 - 1.0) / V0)
     assert fastest < record["horizon_s"] < np.pi / (G * np.tan(np.radians(70.0)) / V0)
     with np.load(out / "solution.npz") as f:
-        x, u = f["states"], f["controls"]
+        t, x, u = f["time_s"], f["states"], f["controls"]
     np.testing.assert_allclose(x[-1, [0, 1, 2, 5, 8]], [V0, 0.0, np.pi, 3000.0, 0.0], atol=1e-5)
     assert np.all(u[:, 0] <= np.radians(20.0) + 1e-9) and np.all(np.abs(u[:, 1]) <= np.pi + 1e-9)
-    rates = np.abs(np.diff(u, axis=0)) / np.diff(f_time(out))[:, None]
+    rates = np.abs(np.diff(u, axis=0)) / np.diff(t)[:, None]
     assert np.all(rates <= np.radians([20.0, 90.0]) * (1 + 1e-6) + 1e-9)
-
-
-def f_time(out):
-    with np.load(out / "solution.npz") as f:
-        return f["time_s"]
 
 
 @pytest.mark.slow

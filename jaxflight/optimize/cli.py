@@ -172,14 +172,7 @@ def _setup(args):
         problem = problems.bryson_min_time_climb(args.intervals, args.segments, args.substeps)
         data = problems.bryson_data()
         return problem, data, problems.bryson_guess(problem, data), optimize.Options(max_iter=args.max_iter or 300)
-    if args.problem == "f16-reversal":
-        problem = problems.f16_heading_reversal(args.intervals, args.segments, args.substeps)
-        data = problems.f16_data()
-        guess = problems.f16_reversal_guess(problem, data)
-    else:
-        problem = problems.f16_min_time_climb(args.intervals, args.segments, args.substeps)
-        data = problems.f16_data(params_at=problems.F16_CLIMB_PARAMS_AT)
-        guess = problems.f16_climb_guess(problem, data)
+    problem, data, guess = problems.f16_problem(args.problem.removeprefix("f16-"), args.intervals, args.segments, args.substeps)
     # the point-mass model's second derivatives cost ~20x its Jacobians: BFGS iterations are cheaper
     return problem, data, guess, optimize.Options(max_iter=args.max_iter or 1500, hessian="bfgs")
 

@@ -96,6 +96,20 @@ FULL_THRUST = 2.0e5
 _POWER_SPAN = 12.0  # s: by then the power is within 1e-9 % of 100 from any start
 
 
+def f16_problem(name: str, intervals: int, segments: int, substeps: int):
+    """(problem, data, guess) of a built-in F-16 problem by name, ``"reversal"`` or ``"climb"``,
+    with the data and guess its docstring pairs it with."""
+    if name == "reversal":
+        problem = f16_heading_reversal(intervals, segments, substeps)
+        data = f16_data()
+        return problem, data, f16_reversal_guess(problem, data)
+    if name == "climb":
+        problem = f16_min_time_climb(intervals, segments, substeps)
+        data = f16_data(params_at=F16_CLIMB_PARAMS_AT)
+        return problem, data, f16_climb_guess(problem, data)
+    raise ValueError(f"unknown F-16 problem {name!r}: 'reversal' or 'climb'")
+
+
 def f16_data(altitude: float = 3000.0, airspeed: float = 200.0, *, params=None, params_at=None, dtype=jnp.float64) -> dict:
     """The data of an F-16 problem starting in trimmed level flight at ``altitude`` (m) and
     ``airspeed`` (m/s), heading north.
@@ -172,7 +186,7 @@ autopilots and actuators do not."""
 _F16_PATH_NAMES = ("load factor (g)", "alpha_eff (rad)", "beta_eff (rad)", "h (m)")
 
 
-def _f16_problem(name, terminal, terminal_names, terminal_scale, *, max_load_factor, intervals, segments, substeps,
+def _f16_base_problem(name, terminal, terminal_names, terminal_scale, *, max_load_factor, intervals, segments, substeps,
                  time_scale, horizon_bounds, altitude_floor=100.0) -> Problem:  # fmt: skip
     # the calibrated tables span alpha_eff -10 .. 20 deg and beta_eff -7.5 .. 7.5 deg
     return Problem(
@@ -201,7 +215,7 @@ def f16_heading_reversal(intervals: int = 500, segments: int = 100, substeps: in
     def terminal(x, u, T, data):
         return jnp.stack([x[0] - airspeed, x[1], x[2] - np.pi, x[5] - altitude, x[8], x[9]])
 
-    return _f16_problem(
+    return _f16_base_problem(
         "f16_heading_reversal", terminal, ("V (m/s)", "gamma (rad)", "psi (rad)", "h (m)", "phi (rad)", "phi_rate (rad/s)"),
         [airspeed, 0.3, 3.0, 1000.0, 1.0, 1.0], max_load_factor=max_load_factor, intervals=intervals, segments=segments,
         substeps=substeps, time_scale=15.0, horizon_bounds=(3.0, 120.0),
@@ -237,7 +251,7 @@ def f16_min_time_climb(intervals: int = 500, segments: int = 100, substeps: int 
     def terminal(x, u, T, data):
         return jnp.stack([x[0] - final_airspeed, x[1], x[5] - final_altitude, x[8], x[9]])
 
-    return _f16_problem(
+    return _f16_base_problem(
         "f16_min_time_climb", terminal, ("V (m/s)", "gamma (rad)", "h (m)", "phi (rad)", "phi_rate (rad/s)"),
         [final_airspeed, 0.3, 3000.0, 1.0, 1.0],
         max_load_factor=max_load_factor, intervals=intervals, segments=segments, substeps=substeps, time_scale=60.0,
