@@ -39,40 +39,50 @@ def default_tol(dtype) -> float:
     return 1e-10 if jnp.dtype(dtype) == jnp.float64 else 1e-4
 
 
+HALVINGS = 12
+"""Halvings of a Newton step the line search tries before it takes the full step anyway."""
+
+
 def _newton(f, z0, tol, max_iter):
-    """Damped Newton iteration on ``f(z) = 0``; returns (z, [iterations, converged])."""
+    """Damped Newton iteration on ``f(z) = 0``; returns (z, [iterations, converged]).
+
+    Each pass of the loop evaluates ``f`` and its Jacobian once, at a trial point: the full
+    Newton step from the last accepted point, or that step halved again while the largest
+    residual component does not decrease (after :data:`HALVINGS` halvings the full step is
+    taken anyway). A trial that decreases it is accepted, and its Jacobian gives the next
+    step. One copy of ``f`` in the program, not one per use (the start, the Jacobian, the
+    line search): the trim compiles in a fraction of the time.
+    """
 
     def norm(r):
         return jnp.max(jnp.abs(r))
 
-    def body(carry):
-        z, r, it = carry
-        jac = jax.jacfwd(f)(z)
-        step = jnp.linalg.solve(jac, -r)
-        step = jnp.where(jnp.isfinite(step), step, 0.0)
-        # backtracking: halve the step until the residual decreases
-        def try_step(i, best):
-            zb, rb = best
-            zt = z + step * jnp.asarray(0.5, z.dtype) ** i
-            rt = f(zt)
-            better = jnp.isfinite(norm(rt)) & (norm(rt) < norm(rb))
-            return jnp.where(better, zt, zb), jnp.where(better, rt, rb)
+    value_and_jacobian = jax.jacfwd(lambda z: (f(z), f(z)), has_aux=True)
+    dtype = z0.dtype
 
-        z_new, r_new = lax.fori_loop(0, 12, lambda i, b: lax.cond(norm(b[1]) < norm(r), lambda: b, lambda: try_step(i, b)), (z, r))
-        stalled = jnp.all(z_new == z)
-        z_new = jnp.where(stalled, z + step, z_new)  # accept a full step rather than stop
-        r_new = jnp.where(stalled, f(z_new), r_new)
-        return z_new, r_new, it + 1
+    def body(carry):
+        z, r, step, halvings, trial, it = carry
+        jac, r_trial = value_and_jacobian(trial)
+        better = jnp.isfinite(norm(r_trial)) & (norm(r_trial) < norm(r))
+        accept = better | (halvings > HALVINGS)  # the full step again after the last halving
+        z = jnp.where(accept, trial, z)
+        r = jnp.where(accept, r_trial, r)
+        new_step = jnp.linalg.solve(jac, -r_trial)
+        new_step = jnp.where(jnp.isfinite(new_step), new_step, 0.0)
+        step = jnp.where(accept, new_step, step)
+        halvings = jnp.where(accept, 0, halvings + 1)
+        scale = jnp.where(halvings > HALVINGS, 1.0, jnp.asarray(0.5, dtype) ** halvings)
+        return z, r, step, halvings, z + scale * step, it + accept.astype(jnp.int32)
 
     def cond(carry):
-        _, r, it = carry
+        _, r, _, _, _, it = carry
         return (it < max_iter) & ~(norm(r) <= tol)
 
-    r0 = f(z0)
-    z, r, it = lax.while_loop(cond, body, (z0, r0, jnp.int32(0)))
+    # the start is the first trial, against an infinite residual: accepted as iteration 0
+    start = (z0, jnp.full_like(z0, jnp.inf), jnp.zeros_like(z0), jnp.int32(0), z0, jnp.int32(-1))
+    z, r, _, _, _, it = lax.while_loop(cond, body, start)
     # diagnostics as floats: custom_root differentiates its auxiliary output
     return z, jnp.stack([it.astype(z.dtype), (norm(r) <= tol).astype(z.dtype)])
-
 
 
 def solve_trim(f: Callable[[jnp.ndarray], jnp.ndarray], z0: jnp.ndarray, tol: float, max_iter: int):

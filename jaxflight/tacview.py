@@ -28,7 +28,7 @@ import numpy as np
 
 from jaxflight.frames import body_euler_angles
 
-__all__ = ["Track", "WGS84_A", "WGS84_E2", "from_lat_lon", "to_lat_lon", "track", "write_acmi"]
+__all__ = ["ATTITUDE_FIELDS", "Track", "WGS84_A", "WGS84_E2", "from_lat_lon", "to_lat_lon", "track", "write_acmi"]
 
 WGS84_A = 6378137.0
 """WGS-84 semi-major axis (m)."""
@@ -87,26 +87,40 @@ def track(name: str, path, time=None, *, color: str | None = None) -> Track:
 
     Args:
         name: the aircraft's name in Tacview.
-        path: the FlightPath, or a Trajectory of FlightPaths (``f16.flight_path(...)``,
-            ``point_mass.flight_path(...)``), whose ``time`` is then used.
-        time: (n,) times (s), required for a bare FlightPath.
+        path: the FlightPath, a Trajectory of FlightPaths (``f16.flight_path(...)``,
+            ``point_mass.flight_path(...)``), whose ``time`` is then used, or a mapping of some
+            of FlightPath's field names to arrays: at least ``x``, ``y``, ``h``, ``psi``,
+            ``gamma``, ``phi``, ``alpha`` and ``beta`` (a sweep's saved states).
+        time: (n,) times (s), required for a bare FlightPath or a mapping.
         color: a Tacview colour (:data:`COLORS`), or None for the next in turn.
 
     The attitude is the body's (:func:`jaxflight.frames.body_euler_angles` of the path's course,
     flight-path angle, bank, alpha and beta); TAS, AOA and AOS (the air-relative airspeed and
-    angles) are written as properties.
+    angles: FlightPath's ``airspeed``, ``alpha_eff``, ``beta_eff``) are written as properties
+    where the path has them.
     """
     if time is None:
         if not hasattr(path, "time"):
-            raise TypeError("time (s) is required with a bare FlightPath (a Trajectory of FlightPaths carries its own)")
+            raise TypeError("time (s) is required with a bare FlightPath or a mapping (a Trajectory of FlightPaths carries its own)")
         time, path = path.time, path.state
-    p = {f.name: np.asarray(getattr(path, f.name), dtype=float) for f in dataclasses.fields(path)}
+    if isinstance(path, Mapping):
+        p = {k: np.asarray(v, dtype=float) for k, v in path.items()}
+        missing = [k for k in ATTITUDE_FIELDS if k not in p]
+        if missing:
+            raise ValueError(f"track {name!r}: the path has no {', '.join(missing)}: a track needs {', '.join(ATTITUDE_FIELDS)}")
+    else:
+        p = {f.name: np.asarray(getattr(path, f.name), dtype=float) for f in dataclasses.fields(path)}
     roll, pitch, yaw = (np.asarray(a, float) for a in body_euler_angles(p["psi"], p["gamma"], p["phi"], p["alpha"], p["beta"]))
+    properties = {"TAS": p.get("airspeed"), "AOA": p.get("alpha_eff"), "AOS": p.get("beta_eff")}
+    properties = {k: (v if k == "TAS" else np.degrees(v)) for k, v in properties.items() if v is not None}
     return Track(
         name=name, time=np.asarray(time, float), north=p["x"], east=p["y"], altitude=p["h"], roll=roll, pitch=pitch,
-        yaw=yaw, color=color,
-        properties={"TAS": p["airspeed"], "AOA": np.degrees(p["alpha_eff"]), "AOS": np.degrees(p["beta_eff"])},
+        yaw=yaw, color=color, properties=properties,
     )  # fmt: skip
+
+
+ATTITUDE_FIELDS = ("x", "y", "h", "psi", "gamma", "phi", "alpha", "beta")
+"""The FlightPath fields a :func:`track` needs: position (m) and the angles of the body's attitude (rad)."""
 
 
 def _radii(latitude_deg: float) -> tuple[float, float]:

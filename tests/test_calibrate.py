@@ -342,8 +342,14 @@ def test_cli_removes_its_checkpoints_after_a_finished_run(tiny_calibration, tmp_
     assert main(["calibrate", "--altitude", f"{H:g}", "--airspeed", f"{V:g}", "--out", str(out), "--no-validation"]) == 0
     assert out.exists() and (tmp_path / "cal-report" / "report.md").exists()
     assert not list(tmp_path.glob("*.checkpoint*")), list(tmp_path.iterdir())
-    err = capsys.readouterr().err
+    captured = capsys.readouterr()
+    err = captured.err
     assert "flying the rigid body, then compiling the fit" in err and "3/3" in err
+    assert "stage 1 objective 0.50000" in err  # what the bar shows while it fits, named for what it is
+    # when done the bar, the summary line and report.md give the same number: every window's fit, after the last step
+    fit = f"{tiny_calibration.loss['calibrated']['fit']:.5f}"
+    assert f"trajectory-fit loss {fit}" in err.rsplit("\r", 1)[-1] and f"trajectory-fit loss 1.00000 -> {fit}" in captured.out
+    assert f"-> {tiny_calibration.loss['calibrated']['fit']:.5f}" in (tmp_path / "cal-report" / "report.md").read_text()
 
 
 def test_report_holds_the_figure_tables_and_json_of_the_run(tiny_calibration, tmp_path):
@@ -355,13 +361,29 @@ def test_report_holds_the_figure_tables_and_json_of_the_run(tiny_calibration, tm
     assert sorted(p.name for p in folder.iterdir()) == ["loss.png", "report.json", "report.md"]  # no temporaries
     assert (folder / "loss.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     md = (folder / "report.md").read_text()
-    assert "![loss history](loss.png)" in md and f"{c.loss['calibrated']['fit']:.4f}" in md
+    assert "![loss history](loss.png)" in md and f"{c.loss['calibrated']['fit']:.5f}" in md
     doc = json.loads((folder / "report.json").read_text())
     (cond,) = doc["conditions"]
     assert (cond["altitude_m"], cond["airspeed_m_s"]) == (H, V)
     assert cond["tau_s"]["phi"] == float(c.params.tau_phi) and cond["cl_q"] == float(c.params.cl_q)
     assert cond["cl_q_initial"] == 0.0 and "validation" not in doc
     assert cond["tau_s"]["phi_rate"] == float(c.params.tau_phi_rate) and "tau_phi_rate (s)" in md
+
+
+def test_loss_figure_draws_each_stage_apart_and_the_reported_fit(tiny_calibration):
+    from jaxflight.calibrate.cli import loss_figure
+
+    c = tiny_calibration
+    (ax,) = loss_figure([c]).axes
+    lines = {line.get_label().split(": ", 1)[1]: line for line in ax.get_lines() if ": " in line.get_label()}
+    assert set(lines) == {"stage 1 objective", "stage 2 objective", "trajectory fit, every window"}
+    for stage in (1, 2):  # each stage's objective, step by step, on its own curve
+        x, y = lines[f"stage {stage} objective"].get_data()
+        np.testing.assert_array_equal(y, c.history[c.history[:, 0] == stage, 1])
+        np.testing.assert_array_equal(x, np.flatnonzero(c.history[:, 0] == stage))
+    # the markers are the numbers the summary and report.md give
+    np.testing.assert_array_equal(lines["trajectory fit, every window"].get_data()[1],
+                                  [c.loss["initial"]["fit"], c.loss["calibrated"]["fit"]])  # fmt: skip
 
 
 # --------------------------------------------------------------------------- the calibration file

@@ -103,6 +103,51 @@ def test_report_shows_every_figure_and_the_paper_figures(produced):
         assert "Falling short" in report
 
 
+def test_every_figure_says_its_tables_dtype_and_wind_and_the_replays_are_listed(produced):
+    from PIL import Image
+    from pyacmi import Acmi
+
+    out, _ = produced
+    report = (out / "report.md").read_text()
+    for png in sorted(out.glob("fig*.png")):
+        with Image.open(png) as image:
+            caption = image.info["Description"]  # the line drawn at the figure's foot, also in the PNG's text
+        assert "float64, dt = 0.01 s" in caption and "wind: " in caption, (png.name, caption)
+        if png.name.startswith("fig02"):
+            assert "point mass" not in caption  # the engine alone
+        else:
+            assert "point mass: the shipped calibration" in caption, (png.name, caption)
+        assert ("10 m/s steady crosswind from the east" in caption) == png.name.startswith("fig3"), (png.name, caption)
+    replays = sorted((out / "tacview").glob("*.acmi"))
+    assert [p.stem for p in replays] == sorted(n for n in RUN if n != "engine")
+    for path in replays:
+        assert f"](tacview/{path.name})" in report
+        acmi = Acmi()
+        acmi.load_acmi(filepath=str(path))
+        assert sorted(o.name for o in acmi.objects.values()) == ["F-16 point mass", "F-16 rigid body"]
+
+
+def test_fig2_has_one_legend_below_its_axes(monkeypatch, tmp_path):
+    """Fig. 2's twin axes drew two legends, one over the other and over the command line."""
+    import matplotlib.pyplot as plt
+
+    from jaxflight.study import _plots
+
+    kept = []
+    monkeypatch.setattr(plt, "close", kept.append)
+    t = np.linspace(0.0, 10.0, 101)
+    r = {"time": t, "power_command": np.where(t > 1, 100.0, 50.0), "power": np.minimum(100.0, 50 + 10 * t),
+         "thrust": 4e4 + 0 * t, "mach": 0.62}  # fmt: skip
+    _plots.engine(tmp_path, r, _plots.caption(None, "float64", 0.01, "none"))
+    (fig,) = kept
+    assert len(fig.legends) == 1 and all(ax.get_legend() is None for ax in fig.axes)
+    (legend,) = fig.legends
+    assert [t.get_text() for t in legend.get_texts()] == ["power command P1 (%)", "power state P3 (%)", "thrust (kN)"]
+    fig.canvas.draw()
+    box = legend.get_window_extent()
+    assert all(box.y1 <= ax.get_window_extent().y0 + 1 for ax in fig.axes)  # below the axes, not over a curve
+
+
 def test_maneuver_3_holds_altitude_and_returns_to_heading_zero(histories):
     for model in ("rigid_body", "point_mass"):
         p = histories["maneuver_3"][model].path

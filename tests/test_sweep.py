@@ -371,6 +371,46 @@ def test_errors_leave_existing_results_untouched(reference, tmp_path, capsys):
     assert tree_digest(reference) == before
 
 
+def test_worst_samples_flown_again_as_a_tacview_replay(reference, tmp_path):
+    """The worst samples (by hand: the largest max_deviation) flown again whole give the stored
+    trajectory points, and the replay file holds them and the nominal flight, read back by an
+    independent ACMI parser; each sample's track ends at its touchdown."""
+    from pyacmi import Acmi
+
+    results = sw.load(reference)
+    sweep = sw.load_sweep(DEMO).replace(samples=REFERENCE_SAMPLES)
+    by_hand = np.argsort(results["max_deviation"])[::-1][:3]
+    np.testing.assert_array_equal(sw.worst_samples(results, 3), results["index"][by_hand])
+    path = sw.write_worst_acmi(sweep, reference, 3, path=tmp_path / "worst.acmi")
+    flights = sw.replay(sweep, results["index"][by_hand])
+    every = sweep.trajectory_every
+    for k, row in enumerate(by_hand):  # the same flights as the sweep's, to round-off
+        for name in ("x", "y", "h"):
+            np.testing.assert_allclose(flights.state[name][k][::every], results[f"trajectory_{name}"][row], rtol=0, atol=1e-6)
+    acmi = Acmi()
+    acmi.load_acmi(filepath=str(path))
+    names = sorted(o.name for o in acmi.objects.values())
+    assert names[0] == "nominal (calm air)" and len(names) == 4
+    assert all(f"sample {results['index'][row]}: max_deviation " in " ".join(names) for row in by_hand)
+    first = next(o for o in acmi.objects.values() if o.name.startswith(f"sample {results['index'][by_hand[0]]}:"))
+    end = float(results["end_time"][by_hand[0]])
+    assert first.altitude(0.0) == pytest.approx(float(flights.state["h"][0][0]), abs=0.01)
+    dt_saved = sweep.sample_interval
+    assert first.removed_at is not None and end - dt_saved <= first.removed_at <= end + 1e-5  # the last state before touchdown
+    # the command: a finished folder resumed flies nothing more, then writes DIR/worst.acmi
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(reference, copy)
+    assert cli.main(["sweep", str(DEMO), "--out", str(copy), "--resume", "--samples", str(REFERENCE_SAMPLES),
+                     "--acmi-worst", "3"]) == 0  # fmt: skip
+    assert (copy / "worst.acmi").read_text() == path.read_text()
+    with pytest.raises(sw.SweepFolderError, match="another sweep"):
+        sw.write_worst_acmi(sweep.replace(seed=1), reference, 3, path=tmp_path / "other.acmi")
+    with pytest.raises(ValueError, match="sample index 160 is not in this sweep"):
+        sw.replay(sweep, [160])
+
+
 def test_a_chunk_smaller_than_the_files_batch(capsys):
     """A --chunk-size below the file's batch (2,048 where the file sets none) makes the batch the
     chunk size, as in a file (it failed: "must be a multiple of batch (2048)"); --batch sets it."""

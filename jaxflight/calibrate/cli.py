@@ -95,11 +95,14 @@ def run(args: argparse.Namespace) -> int:
                     bar.reset(total=n)
                     bar.initial = i
                 bar.n = i
-                bar.set_postfix(loss=f"{loss:.5f}")
+                # the stage's objective (its windows' fit, smoothness, ridge), as loss.png draws it
+                bar.set_postfix_str(f"stage {1 if i <= options.iterations[0] else 2} objective {loss:.5f}")
                 bar.refresh()
 
             cal = calibrate_condition(h, v, options, checkpoint=ck, checkpoint_every=max(1, args.checkpoint_every),
                                       duration=args.duration, progress=progress, note=say)  # fmt: skip
+            # the number the summary, report.md and loss.png give: every window's fit, after the last step
+            bar.set_postfix_str(f"trajectory-fit loss {cal.loss['calibrated']['fit']:.5f}")
             bar.close()
             provenance = {"condition": {"altitude_m": h, "airspeed_m_s": v}, "data_set": cal.data,
                           "loss": {"initial": cal.loss["initial"]["fit"], "calibrated": cal.loss["calibrated"]["fit"]},
@@ -120,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
         ck.unlink(missing_ok=True)
     if not args.quiet:
         for c in results:
-            print(f"{c.altitude:g} m, {c.airspeed:g} m/s: loss {c.loss['initial']['fit']:.4f} -> {c.loss['calibrated']['fit']:.4f} "
+            print(f"{c.altitude:g} m, {c.airspeed:g} m/s: trajectory-fit loss {c.loss['initial']['fit']:.5f} -> {c.loss['calibrated']['fit']:.5f} "
                   f"in {c.seconds:.0f} s; tau alpha, beta, phi = {float(c.params.tau_alpha):.3f}, {float(c.params.tau_beta):.3f}, "
                   f"{float(c.params.tau_phi):.3f} s" + ("" if c.params.tau_phi_rate is None else
                                                         f", bank-rate lag {float(c.params.tau_phi_rate):.3f} s"))  # fmt: skip
@@ -172,12 +175,39 @@ def _markdown_table(values, alpha_deg, beta_deg, fmt="{:+.4f}") -> list[str]:
     return lines
 
 
+def loss_figure(results: list):
+    """The loss history of each condition: each stage's objective (the fit of that stage's windows,
+    plus smoothness and ridge) as a curve of its own, and the trajectory-fit loss over every
+    window (the number the summary and ``report.md`` give) before and after, as markers."""
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.5, 4.4))
+    ax = fig.subplots()
+    for k, c in enumerate(results):
+        color = f"C{k % 10}"
+        steps = np.arange(len(c.history))
+        for stage, ls in ((1, "-"), (2, "--")):
+            at = c.history[:, 0] == stage
+            if at.any():
+                ax.semilogy(steps[at], c.history[at, 1], color=color, ls=ls,
+                            label=f"{c.altitude:g} m, {c.airspeed:g} m/s: stage {stage} objective")  # fmt: skip
+        ax.semilogy([0, len(c.history)], [c.loss["initial"]["fit"], c.loss["calibrated"]["fit"]], ls="none", marker="o",
+                    color=color, mfc="white", label=f"{c.altitude:g} m, {c.airspeed:g} m/s: trajectory fit, every window")  # fmt: skip
+    if results:
+        first = int(np.sum(results[0].history[:, 0] == 1))
+        ax.axvline(first, color="0.6", lw=0.8, ls=":")
+    ax.set_xlabel("Adam step (stage 1: coordinated windows, beta = 0 column, time constants; stage 2: every window, full tables)")
+    ax.xaxis.label.set_fontsize(8)
+    ax.set_ylabel("loss")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
 def write_report(folder: Path, results: list, validation: dict | None, calibration_file: Path) -> None:
     """``report.md`` (loss history figure, fitted tables beside Table 1, time constants) and ``report.json``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import jax.numpy as jnp
     import numpy as np
 
@@ -191,15 +221,7 @@ def write_report(folder: Path, results: list, validation: dict | None, calibrati
     table1 = pm.default_params(jnp.float64)
     alpha_deg = np.degrees(table1.cl.row_axis.breakpoints)
     beta_deg = np.degrees(table1.cl.col_axis.breakpoints)
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for c in results:
-        ax.semilogy(np.arange(len(c.history)), c.history[:, 1], label=f"{c.altitude:g} m, {c.airspeed:g} m/s")
-    ax.set_xlabel("Adam step (stage 1, then stage 2)")
-    ax.set_ylabel("calibration loss")
-    ax.legend()
-    fig.tight_layout()
-    write_figure(folder / "loss.png", fig, dpi=100)
-    plt.close(fig)
+    write_figure(folder / "loss.png", loss_figure(results), dpi=100)
     md = ["# Point-mass calibration", "", f"Calibration file: `{calibration_file}`.", "", "![loss history](loss.png)", ""]
     doc: dict = {"calibration_file": str(calibration_file), "conditions": []}
     for c in results:
@@ -208,8 +230,9 @@ def write_report(folder: Path, results: list, validation: dict | None, calibrati
                + (f", one starting every {c.data['window_stride_s']:g} s" if c.data.get("window_stride_s", c.data["window_s"]) != c.data["window_s"] else "")
                + " "
                f"({len(c.data['members'])} rigid-body rollouts of {c.data['duration_s']:g} s): "
-               f"{c.loss['initial']['fit']:.4f} (wind-tunnel guess) -> {c.loss['calibrated']['fit']:.4f}; "
-               f"{len(c.history)} Adam steps, {c.seconds:.0f} s.", "",
+               f"{c.loss['initial']['fit']:.5f} (wind-tunnel guess) -> {c.loss['calibrated']['fit']:.5f} (the markers of "
+               f"loss.png; its curves are each stage's objective, which adds smoothness and ridge and, in stage 1, counts "
+               f"the coordinated windows only); {len(c.history)} Adam steps, {c.seconds:.0f} s.", "",
                "| channel | RMS residual, initial | calibrated |", "|---|---|---|"]  # fmt: skip
         for k, unit in (("V", "m/s"), ("gamma", "rad"), ("psi", "rad"), ("x", "m"), ("y", "m"), ("h", "m")):
             md.append(f"| {k} ({unit}) | {c.loss['initial']['rms'][k]:.4g} | {c.loss['calibrated']['rms'][k]:.4g} |")

@@ -1,5 +1,8 @@
 """Figures of the study: one PNG per paper figure, both models overlaid, SI
-quantities shown in the units a reader expects (deg, m, m/s, kN)."""
+quantities shown in the units a reader expects (deg, m, m/s, kN).
+
+Every figure carries a caption line at its foot: which point-mass tables, which
+dtype and step, and which wind it shows (:func:`caption`)."""
 
 from __future__ import annotations
 
@@ -10,7 +13,16 @@ import numpy as np
 RB = dict(color="tab:blue", lw=1.6, label="rigid body (F-16, 6-DOF)")
 PM = dict(color="tab:orange", lw=1.4, ls="--", label="point-mass model")
 CMD = dict(color="0.35", lw=1.0, ls=":", label="command")
-LAG = dict(color="tab:green", lw=1.0, ls="-.", label="point-mass lag (tau)")
+LAG = dict(color="tab:green", lw=0, marker="o", ms=3.0, markevery=0.04, label="point-mass lag (tau)")
+"""The lag the point mass should follow, as markers: drawn as a line it lies under the point-mass
+curve (the two agree to the width of a line) and hides it."""
+
+
+def caption(tables: str | None, dtype: str, dt: float, wind: str) -> str:
+    """The line at a figure's foot: the point-mass tables (None: a figure without the point
+    mass), dtype and RK4 step ``dt`` (s), wind."""
+    parts = ([] if tables is None else [f"point mass: {tables}"]) + [f"{dtype}, dt = {dt:g} s", f"wind: {wind}"]
+    return "  |  ".join(parts)
 
 
 def _figure(nrows=1, ncols=1, size=(7.0, 4.2)):
@@ -23,19 +35,30 @@ def _figure(nrows=1, ncols=1, size=(7.0, 4.2)):
     return plt, fig, axes.ravel()
 
 
-def _save(plt, fig, path: Path, title: str) -> str:
+def _save(plt, fig, path: Path, title: str, caption: str, legend: str = "axes") -> str:
+    """Title, grid, legends and the caption line; ``legend``: ``"axes"`` (one per axes that has
+    labels) or ``"figure"`` (one for the whole figure, below the axes: for twin axes, whose two
+    legends would otherwise overlap each other and the curves)."""
     fig.suptitle(title, fontsize=11)
     for ax in fig.axes:
         ax.grid(True, alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=8, loc="best")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    bottom = 0.05
+    if legend == "figure":
+        handles = [h for ax in fig.axes for h in ax.get_legend_handles_labels()[0]]
+        fig.legend(handles=handles, fontsize=8, loc="lower center", ncol=min(len(handles), 3), bbox_to_anchor=(0.5, 0.04))
+        bottom = 0.14
+    else:
+        for ax in fig.axes:
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=8, loc="best")
+    fig.text(0.5, 0.005, caption, ha="center", va="bottom", fontsize=7, color="0.35")
+    fig.tight_layout(rect=(0, bottom, 1, 1))
+    fig.savefig(path, dpi=110, metadata={"Title": title, "Description": caption})  # the caption readable by tools too
     plt.close(fig)
     return path.name
 
 
-def engine(out: Path, r: dict) -> list[str]:
+def engine(out: Path, r: dict, caption: str) -> list[str]:
     plt, fig, (ax,) = _figure()
     ax.plot(r["time"], r["power_command"], **{**CMD, "label": "power command P1 (%)"})
     ax.plot(r["time"], r["power"], color="tab:blue", lw=1.6, label="power state P3 (%)")
@@ -44,7 +67,8 @@ def engine(out: Path, r: dict) -> list[str]:
     ax2 = ax.twinx()
     ax2.plot(r["time"], r["thrust"] / 1e3, color="tab:red", lw=1.0, label="thrust (kN)")
     ax2.set_ylabel("thrust T (kN)", color="tab:red")
-    return [_save(plt, fig, out / "fig02_engine_step.png", f"Fig. 2: F100 engine step response (3000 m, Mach {r['mach']:.2f})")]
+    return [_save(plt, fig, out / "fig02_engine_step.png", f"Fig. 2: F100 engine step response (3000 m, Mach {r['mach']:.2f})",
+                  caption, "figure")]
 
 
 _STEP_UNITS = {"alpha": ("alpha (deg)", np.degrees), "phi": ("bank angle phi (deg)", np.degrees),
@@ -54,7 +78,7 @@ _COUPLED = {"alpha": "V", "phi": "beta", "beta": "phi", "speed": "alpha", "thrus
 _FIG = {"alpha": 6, "phi": 7, "beta": 8, "speed": 9, "thrust": 10}
 
 
-def step(out: Path, name: str, r: dict, field: str, target: float, tau, t_step: float, title: str) -> list[str]:
+def step(out: Path, name: str, r: dict, field: str, target: float, tau, t_step: float, title: str, caption: str) -> list[str]:
     """The step figure; ``tau``: the point-mass lag's time constant (s), a pair (tau_phi, tau_phi_rate)
     for a second-order bank response, or None (no lag drawn)."""
     plt, fig, (ax, ax2) = _figure(1, 2, (11.0, 4.0))
@@ -82,7 +106,7 @@ def step(out: Path, name: str, r: dict, field: str, target: float, tau, t_step: 
     ax2.set_xlabel("time t (s)")
     ax2.set_ylabel(clabel)
     ax2.set_title("cross-coupling", fontsize=9)
-    return [_save(plt, fig, out / f"fig{_FIG[name]:02d}_{name}_step.png", f"Fig. {_FIG[name]}: {title}")]
+    return [_save(plt, fig, out / f"fig{_FIG[name]:02d}_{name}_step.png", f"Fig. {_FIG[name]}: {title}", caption)]
 
 
 _MANEUVER_FIGS = {
@@ -131,7 +155,7 @@ def _body_heading(path) -> np.ndarray:
     return np.degrees(np.asarray(body_euler_angles(path.psi, path.gamma, path.phi, path.alpha, path.beta)[2]))
 
 
-def maneuver(out: Path, name: str, r: dict, title: str) -> list[str]:
+def maneuver(out: Path, name: str, r: dict, title: str, caption: str) -> list[str]:
     first, panels = _MANEUVER_FIGS[name]
     files = []
     for k, panel in enumerate(panels):
@@ -157,11 +181,11 @@ def maneuver(out: Path, name: str, r: dict, title: str) -> list[str]:
             ax.set_xlabel("time t (s)")
             ax.set_ylabel(label)
             what = label.split(" (")[0] + " histories"
-        files.append(_save(plt, fig, out / f"fig{number:02d}_{name}_{panel}.png", f"Fig. {number}: {what} ({title})"))
+        files.append(_save(plt, fig, out / f"fig{number:02d}_{name}_{panel}.png", f"Fig. {number}: {what} ({title})", caption))
     return files
 
 
-def approaches(out: Path, results: dict) -> list[str]:
+def approaches(out: Path, results: dict, caption: str) -> list[str]:
     """Figs. 30-33 for the crab and wing-low approaches (whichever were run)."""
     names = [n for n in ("crab", "wing_low") if n in results]
     files = []
@@ -182,7 +206,7 @@ def approaches(out: Path, results: dict) -> list[str]:
         ax_h.set_xlabel("time t (s)")
         ax_h.set_ylabel("heading of the nose (deg)")
         ax_h.set_title(f"{n.replace('_', '-')}: where the nose points", fontsize=10)
-    files.append(_save(plt, fig, out / "fig30_31_approach_tracks.png", "Figs. 30-31: crosswind approaches, ground tracks and headings"))
+    files.append(_save(plt, fig, out / "fig30_31_approach_tracks.png", "Figs. 30-31: crosswind approaches, ground tracks and headings", caption))
     styles = {"crab": ("tab:blue", "tab:cyan"), "wing_low": ("tab:red", "tab:orange")}
 
     def series(ax, get, ylabel):
@@ -196,9 +220,9 @@ def approaches(out: Path, results: dict) -> list[str]:
 
     plt, fig, (ax,) = _figure()
     series(ax, _SERIES["phi"][1], _SERIES["phi"][0])
-    files.append(_save(plt, fig, out / "fig32_approach_phi.png", "Fig. 32: bank angles in the crosswind approaches"))
+    files.append(_save(plt, fig, out / "fig32_approach_phi.png", "Fig. 32: bank angles in the crosswind approaches", caption))
     plt, fig, (ax1, ax2) = _figure(1, 2, (11.0, 4.2))
     series(ax1, _SERIES["beta_eff"][1], _SERIES["beta_eff"][0])
     series(ax2, _SERIES["beta"][1], "sideslip against the ground track beta (deg)")
-    files.append(_save(plt, fig, out / "fig33_approach_beta_eff.png", "Fig. 33: sideslip angles in the crosswind approaches"))
+    files.append(_save(plt, fig, out / "fig33_approach_beta_eff.png", "Fig. 33: sideslip angles in the crosswind approaches", caption))
     return files

@@ -7,9 +7,11 @@ initial conditions, flown in sharded chunks, stored as they complete.
     jaxflight.sweep.run(sweep.replace(samples=1000), "out/approach")
     results = jaxflight.sweep.load("out/approach")
     results["final_x"], results["status"]      # one row per sample, in sample order
+    jaxflight.sweep.replay(sweep, [17])         # a sample flown again, every saved state
+    jaxflight.sweep.write_worst_acmi(sweep, "out/approach")   # the worst samples as a Tacview replay
 
 The command line: ``jaxflight sweep FILE --out DIR [--resume] [--samples N]
-[--chunk-size N] [--batch N] [--devices N] [--dry-run] [--float32]``. The
+[--chunk-size N] [--batch N] [--devices N] [--dry-run] [--float32] [--acmi-worst N]``. The
 TOML format is described in :mod:`jaxflight.sweep._config`, the folder format in
 :mod:`jaxflight.sweep._store`; new models and maneuvers plug in with
 :func:`register_task`.
@@ -19,7 +21,8 @@ from jaxflight import _lazy
 
 __all__ = [
     "Distribution", "Flight", "Plan", "Results", "Sample", "Sweep", "SweepConfigError", "SweepFolderError", "Timing",
-    "Turbulence", "draw", "examples", "load", "load_sweep", "parse_sweep", "plan", "register_task", "run", "summarize", "task_names",
+    "Turbulence", "draw", "examples", "load", "load_sweep", "parse_sweep", "plan", "register_task", "replay", "run", "summarize",
+    "task_names", "worst_samples", "write_worst_acmi",
 ]  # fmt: skip
 
 # imported when first used, so that ``jaxflight sweep --help`` does not import JAX
@@ -28,6 +31,7 @@ __getattr__, __dir__ = _lazy.attach(
     names={
         "jaxflight.sweep._config": ("Distribution", "Sweep", "SweepConfigError", "Turbulence", "examples", "load_sweep",
                                     "parse_sweep"),
+        "jaxflight.sweep._replay": ("replay", "worst_samples", "write_worst_acmi"),
         "jaxflight.sweep._run": ("Plan", "draw", "plan", "run"),
         "jaxflight.sweep._store": ("Results", "SweepFolderError", "load"),
         "jaxflight.sweep._summary": ("summarize",),

@@ -30,6 +30,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                             "file's batch, the batch is the chunk size); a chunk is a whole number of batches")  # fmt: skip
     sweep.add_argument("--dry-run", action="store_true", help="print the plan (inputs, chunks, devices) and fly nothing")
     sweep.add_argument("--float32", action="store_true", help="compute in float32 (default: the file's dtype, float64 if not set)")
+    sweep.add_argument("--acmi-worst", type=positive_int, metavar="N",
+                       help="then fly the nominal flight and the N samples of largest max_deviation again and write them "
+                            "as a Tacview replay, DIR/worst.acmi")  # fmt: skip
     several = sweep.add_argument_group(
         "several hosts", "start the same command on every host (every process), with the same --out on a shared "
         "file system: each process flies its own devices' share of every chunk, process 0 writes the results. "
@@ -147,4 +150,7 @@ def run_command(args: argparse.Namespace) -> int:
         print(f"  status {code}: {describe(code)}" + (" (by limit: " + ", ".join(f"{n:,} {k}" for k, n in by_limit.items()) + ")"
                                                       if by_limit else ""))  # fmt: skip
     print(f"summary: {args.out}/summary.json, {args.out}/endpoints.png, {args.out}/envelope.png")
+    if args.acmi_worst:
+        written = sw.write_worst_acmi(sweep, args.out, args.acmi_worst)
+        print(f"Tacview replay of the nominal flight and the {min(args.acmi_worst, results.samples)} worst samples: {written}")
     return 0
