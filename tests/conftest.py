@@ -1,5 +1,12 @@
 """Strict settings for the whole test suite, applied before any test module runs.
 
+The suite has two tiers. A plain ``pytest`` runs the fast one (``addopts = -m 'not
+slow'`` in ``pyproject.toml``): every module's unit, integration and gradient
+tests. ``pytest -m slow`` runs the end-to-end tier: the notebooks, the study's
+report, whole CLI solves and calibrations, sweeps over two devices and two
+processes, SIGKILL and resume, the Tacview replay of a sweep. CI (``.ci/run``)
+runs both, the second with the first's compilation cache.
+
 * float64 on (``jax_enable_x64``): reference comparisons are made at float64
   round-off; a float32 test casts its inputs explicitly.
 * rank promotion raises: an accidental broadcast of mismatched ranks inside

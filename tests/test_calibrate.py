@@ -352,6 +352,7 @@ def test_cli_removes_its_checkpoints_after_a_finished_run(tiny_calibration, tmp_
     assert f"-> {tiny_calibration.loss['calibrated']['fit']:.5f}" in (tmp_path / "cal-report" / "report.md").read_text()
 
 
+@pytest.mark.slow
 def test_report_holds_the_figure_tables_and_json_of_the_run(tiny_calibration, tmp_path):
     from jaxflight.calibrate.cli import write_report
 
@@ -370,6 +371,7 @@ def test_report_holds_the_figure_tables_and_json_of_the_run(tiny_calibration, tm
     assert cond["tau_s"]["phi_rate"] == float(c.params.tau_phi_rate) and "tau_phi_rate (s)" in md
 
 
+@pytest.mark.slow
 def test_loss_figure_draws_each_stage_apart_and_the_reported_fit(tiny_calibration):
     from jaxflight.calibrate.cli import loss_figure
 

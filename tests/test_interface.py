@@ -327,6 +327,7 @@ def test_the_import_check_finds_a_private_import(tmp_path):
 # --------------------------------------------------------------------------- the README's example
 
 
+@pytest.mark.slow
 def test_the_readme_example_runs():
     """The README's "Using jaxflight inside your own JAX code" example, as written."""
     text = (ROOT / "README.md").read_text()

@@ -55,6 +55,7 @@ def test_second_order_overshoot_is_the_textbook_one():
     assert m["overshoot_pct"] == pytest.approx(100 * math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2)), rel=1e-4)
 
 
+@pytest.mark.slow
 def test_metrics_json_has_the_documented_layout(produced):
     out, metrics = produced
     on_disk = json.loads((out / "metrics.json").read_text())
@@ -80,6 +81,7 @@ def test_metrics_json_has_the_documented_layout(produced):
     assert max(digits) <= 12, max(digits)
 
 
+@pytest.mark.slow
 def test_checks_say_what_they_measured(produced):
     _, metrics = produced
     (check,) = [c for c in metrics["checks"] if c["what"].startswith("maneuver_3")]
@@ -87,6 +89,7 @@ def test_checks_say_what_they_measured(produced):
     assert check["holds"] == (check["value"] <= 30.0)
 
 
+@pytest.mark.slow
 def test_report_shows_every_figure_and_the_paper_figures(produced):
     out, metrics = produced
     report = (out / "report.md").read_text()
@@ -103,6 +106,7 @@ def test_report_shows_every_figure_and_the_paper_figures(produced):
         assert "Falling short" in report
 
 
+@pytest.mark.slow
 def test_every_figure_says_its_tables_dtype_and_wind_and_the_replays_are_listed(produced):
     from PIL import Image
     from pyacmi import Acmi
@@ -148,6 +152,7 @@ def test_fig2_has_one_legend_below_its_axes(monkeypatch, tmp_path):
     assert all(box.y1 <= ax.get_window_extent().y0 + 1 for ax in fig.axes)  # below the axes, not over a curve
 
 
+@pytest.mark.slow
 def test_maneuver_3_holds_altitude_and_returns_to_heading_zero(histories):
     for model in ("rigid_body", "point_mass"):
         p = histories["maneuver_3"][model].path
@@ -157,6 +162,7 @@ def test_maneuver_3_holds_altitude_and_returns_to_heading_zero(histories):
         assert math.degrees(float(np.max(p.psi))) == pytest.approx(30.0, abs=2.0)
 
 
+@pytest.mark.slow
 def test_altitude_hold_finds_each_models_trim_alpha(histories):
     # the loop starts from alpha = 0; at the end (wings level again, 3000 m) each model must fly at
     # the alpha of its own level trim, found here independently by the trim routines
@@ -169,6 +175,7 @@ def test_altitude_hold_finds_each_models_trim_alpha(histories):
         assert float(a) == pytest.approx(alpha, abs=math.radians(0.1))
 
 
+@pytest.mark.slow
 def test_crab_points_into_the_wind_and_wing_low_along_the_runway(histories):
     crab, wing = histories["crab"], histories["wing_low"]
     late = crab["point_mass"].time >= 20.0
@@ -191,6 +198,7 @@ def test_crab_points_into_the_wind_and_wing_low_along_the_runway(histories):
             assert np.max(np.abs(p.y)) < 100.0
 
 
+@pytest.mark.slow
 def test_the_output_folder_has_the_usual_permissions(produced):
     """Not the private 0700 of a temporary folder: 0777 less the umask, like any folder made here."""
     out, _ = produced
@@ -199,6 +207,7 @@ def test_the_output_folder_has_the_usual_permissions(produced):
     assert stat.S_IMODE(out.stat().st_mode) == 0o777 & ~umask
 
 
+@pytest.mark.slow
 def test_a_second_run_replaces_the_first(produced, tmp_path):
     out, _ = produced
     before = (out / "metrics.json").stat().st_mtime_ns
@@ -239,6 +248,7 @@ def test_unknown_tables_are_refused(tmp_path, capsys):
     assert not list(tmp_path.iterdir())
 
 
+@pytest.mark.slow
 def test_an_interrupted_run_leaves_nothing_that_looks_finished(produced, monkeypatch, tmp_path):
     def boom(*args, **kwargs):
         raise KeyboardInterrupt
@@ -256,6 +266,7 @@ def test_an_interrupted_run_leaves_nothing_that_looks_finished(produced, monkeyp
     assert sorted(p.name for p in Path(done).iterdir()) == before
 
 
+@pytest.mark.slow
 def test_maneuvers_of_ones_own_start_and_fly_as_maneuver_1(histories):
     """A maneuver given by its commands (calibrate.validate's ``commands``) gets maneuver 1's
     start, autopilot states and calm air, and only the schedule it was given; an unknown name

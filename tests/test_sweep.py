@@ -235,6 +235,7 @@ def test_reference_run_loads_in_sample_order(reference):
     assert (reference / "endpoints.png").stat().st_size > 10_000 and (reference / "envelope.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_same_numbers_on_1_and_2_devices_and_for_two_chunk_sizes(reference, tmp_path, env):
     # two devices, as the command sets them before JAX starts (one per core by default; each
     # device compiles its own program, the test's main cost): chunks of 16 give each device two
@@ -287,6 +288,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_two_processes_give_the_numbers_of_one(reference, tmp_path, env):
     """Several hosts, as jax.distributed runs them, here two processes on this
     machine (one CPU device each): each flies its device's calls, process 0
@@ -318,6 +320,7 @@ def test_distributed_options_must_come_together(capsys):
     assert "--process-id must be 0 to 1" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_sigkill_then_resume_gives_the_same_files(reference, tmp_path, env):
     out = tmp_path / "killed"
     command = sweep_command(str(DEMO), "--out", str(out), "--samples", str(REFERENCE_SAMPLES))
@@ -371,6 +374,7 @@ def test_errors_leave_existing_results_untouched(reference, tmp_path, capsys):
     assert tree_digest(reference) == before
 
 
+@pytest.mark.slow
 def test_worst_samples_flown_again_as_a_tacview_replay(reference, tmp_path):
     """The worst samples (by hand: the largest max_deviation) flown again whole give the stored
     trajectory points, and the replay file holds them and the nominal flight, read back by an
