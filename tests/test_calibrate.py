@@ -148,7 +148,7 @@ def tiny_data():
 def test_calibration_loss_gradient_matches_central_differences(tiny_data):
     options = _fit.FitOptions(**TINY)
     w = _fit.windows(tiny_data, options)
-    base = pm.default_params(jnp.float64).replace(cl_q=jnp.asarray(25.0, jnp.float64), tau_phi_rate=jnp.asarray(0.15, jnp.float64))
+    base = pm.default_params(jnp.float64, tables="wind").replace(cl_q=jnp.asarray(25.0, jnp.float64), tau_phi_rate=jnp.asarray(0.15, jnp.float64))
     scales = jax.tree.map(jnp.asarray, {"V": 0.1, "gamma": 1e-3, "psi": 1e-3, "x": 0.3, "y": 0.3, "h": 0.3})
     rng = np.random.default_rng(0)
     theta = jax.tree.map(lambda a: jnp.asarray(1e-3 * rng.standard_normal(a.shape)), _fit.initial_theta((7, 7)))
@@ -207,7 +207,7 @@ def test_windows_start_every_stride_and_hold_the_rigid_body_there():
 
 def test_time_constants_stay_positive_and_options_are_checked():
     theta = {**_fit.initial_theta((7, 7)), "log_tau": jnp.asarray([-3.0, -5.0, -10.0])}
-    p = _fit.apply(theta, pm.default_params(jnp.float64))
+    p = _fit.apply(theta, pm.default_params(jnp.float64, tables="wind"))
     assert float(p.tau_alpha) > 0 and float(p.tau_beta) > 0 and float(p.tau_phi) > 0
     with pytest.raises(ValueError, match="multiple of dt"):
         _fit.FitOptions(window=0.123).check()
@@ -223,7 +223,7 @@ def test_time_constants_stay_positive_and_options_are_checked():
 def _guess():
     # cl_q and a bank-rate lag as the wind-tunnel guess has them: the notebook's program structure,
     # and both are fitted too
-    return pm.default_params(jnp.float64).replace(cl_q=jnp.asarray(0.0, jnp.float64), tau_phi_rate=jnp.asarray(0.1, jnp.float64))
+    return pm.default_params(jnp.float64, tables="wind").replace(cl_q=jnp.asarray(0.0, jnp.float64), tau_phi_rate=jnp.asarray(0.1, jnp.float64))
 
 
 def _run(data, checkpoint, **kw):
@@ -274,7 +274,7 @@ def test_interrupted_calibration_resumes_to_the_same_result(tiny_data, tiny_cali
             if i == 1:
                 os.kill(os.getpid(), signal.SIGKILL)
         calibrate_condition({H}, {V}, _fit.FitOptions(**{TINY!r}), checkpoint=sys.argv[2], checkpoint_every=1, data=data,
-                            initial=pm.default_params(jnp.float64).replace(cl_q=jnp.asarray(0.0, jnp.float64),
+                            initial=pm.default_params(jnp.float64, tables="wind").replace(cl_q=jnp.asarray(0.0, jnp.float64),
                                                                            tau_phi_rate=jnp.asarray(0.1, jnp.float64)),
                             progress=kill)
     """)
@@ -321,7 +321,7 @@ def test_interrupted_calibration_resumes_to_the_same_result(tiny_data, tiny_cali
         calibrate_condition(H, V, _fit.FitOptions(**TINY), data=tiny_data, initial=_guess().replace(tau_phi_rate=jnp.asarray(0.0)))
     # so is an initial guess of another bank response than the options name, before any work
     with pytest.raises(ValueError, match="bank response"):
-        calibrate_condition(H, V, _fit.FitOptions(**TINY), data=tiny_data, initial=pm.default_params(jnp.float64))
+        calibrate_condition(H, V, _fit.FitOptions(**TINY), data=tiny_data, initial=pm.default_params(jnp.float64, tables="wind"))
 
 
 @pytest.mark.slow
@@ -396,7 +396,7 @@ def _record(params, h=H, v=V, tag="test"):
 
 
 def test_calibration_file_round_trip(tmp_path):
-    p = pm.default_params(jnp.float64).replace(tau_beta=jnp.asarray(0.37))
+    p = pm.default_params(jnp.float64, tables="wind").replace(tau_beta=jnp.asarray(0.37))
     path = _file.save_calibration(tmp_path / "cal.json", [_record(p)])
     q = pm.load_params(path)
     for name in ("cl", "cd", "cc"):
@@ -478,7 +478,7 @@ def test_shipped_schedule_interpolates_and_refuses_conditions_outside_it():
 
 
 def test_schedule_interpolates_bilinearly_between_conditions(tmp_path):
-    base = pm.default_params(jnp.float64)
+    base = pm.default_params(jnp.float64, tables="wind")
     recs = []
     for h in (1000.0, 5000.0):
         for v in (150.0, 250.0):
@@ -501,7 +501,7 @@ def test_schedule_interpolates_bilinearly_between_conditions(tmp_path):
 
 
 def test_corrupt_or_foreign_calibration_files_are_refused(tmp_path):
-    path = _file.save_calibration(tmp_path / "cal.json", [_record(pm.default_params(jnp.float64))])
+    path = _file.save_calibration(tmp_path / "cal.json", [_record(pm.default_params(jnp.float64, tables="wind"))])
     text = path.read_text()
     doc = json.loads(text)
     cases = {
@@ -526,7 +526,7 @@ def test_corrupt_or_foreign_calibration_files_are_refused(tmp_path):
     no_cl_q = json.loads(text)
     del no_cl_q["conditions"][0]["cl_q"]
     cases["no cl_q"] = (json.dumps(no_cl_q), r"lacks \['cl_q'\]")  # version 2 files must say, null for none
-    two = [_record(pm.default_params(jnp.float64), 1000.0), _record(pm.default_params(jnp.float64).replace(cl_q=jnp.asarray(20.0)), 2000.0)]
+    two = [_record(pm.default_params(jnp.float64, tables="wind"), 1000.0), _record(pm.default_params(jnp.float64, tables="wind").replace(cl_q=jnp.asarray(20.0)), 2000.0)]
     cases["mixed cl_q"] = (json.dumps({**doc, "conditions": two}), "in every condition or in none")
     for bad in (-0.2, 0.0, "0.2"):
         bad_rate = json.loads(text)
@@ -552,7 +552,7 @@ def test_corrupt_or_foreign_calibration_files_are_refused(tmp_path):
 def test_older_files_still_load(tmp_path, version):
     """Files written before cl_q (version 1) and before tau_phi_rate_s (version 2) are read: no pitch-rate
     lift (version 1) and the first-order bank lag (both)."""
-    rec = _record(pm.default_params(jnp.float64).replace(tau_beta=jnp.asarray(0.37), cl_q=jnp.asarray(22.0)))
+    rec = _record(pm.default_params(jnp.float64, tables="wind").replace(tau_beta=jnp.asarray(0.37), cl_q=jnp.asarray(22.0)))
     del rec["tau_phi_rate_s"]
     if version == 1:
         del rec["cl_q"]

@@ -27,6 +27,13 @@ from jaxflight import point_mass as pm
 
 @pytest.fixture(scope="module")
 def params():
+    """Table 1 in the wind-axis reading: C_L, C_D, C_C converted at the nodes."""
+    return pm.default_params(jnp.float64, tables="wind")
+
+
+@pytest.fixture(scope="module")
+def body_params():
+    """Table 1 as the paper reads it (the default): C_X, C_Y, C_Z converted at the current angles."""
     return pm.default_params(jnp.float64)
 
 
@@ -64,16 +71,37 @@ def e2_corrected(a, b):
     return np.array([[ca * cb, -ca * sb, -sa], [sb, cb, 0], [sa * cb, -sa * sb, ca]])
 
 
-def table1_coefficients():
-    """C_L, C_D, C_C at Table 1's breakpoints, from its C_X, C_Y, C_Z (Eqs. 36-38)."""
+def table1_body():
+    """Table 1 as printed: its breakpoints (rad) and C_X, C_Y, C_Z."""
     raw = json.loads(resources.files("jaxflight").joinpath("data/paper_table1.json").read_text())
-    a = np.radians(np.asarray(raw["axes"]["alpha_deg"], float))[:, None]
-    b = np.radians(np.asarray(raw["axes"]["beta_deg"], float))[None, :]
-    cx, cy, cz = (np.asarray(raw[k], float) for k in ("CX", "CY", "CZ"))
+    a = np.radians(np.asarray(raw["axes"]["alpha_deg"], float))
+    b = np.radians(np.asarray(raw["axes"]["beta_deg"], float))
+    return a, b, *(np.asarray(raw[k], float) for k in ("CX", "CY", "CZ"))
+
+
+def eqs_36_38(cx, cy, cz, a, b):
+    """The paper's Eqs. (36)-(38), written out: C_L, C_D, C_C of C_X, C_Y, C_Z at (alpha, beta)."""
     cl = cx * np.sin(a) - cz * np.cos(a)
     cd = -cx * np.cos(a) * np.cos(b) - cy * np.sin(b) - cz * np.sin(a) * np.cos(b)
     cc = cx * np.cos(a) * np.sin(b) - cy * np.cos(b) + cz * np.sin(a) * np.sin(b)
-    return a[:, 0], b[0], cl, cd, cc
+    return cl, cd, cc
+
+
+def table1_coefficients():
+    """C_L, C_D, C_C at Table 1's breakpoints, from its C_X, C_Y, C_Z (Eqs. 36-38)."""
+    a, b, cx, cy, cz = table1_body()
+    return a, b, *eqs_36_38(cx, cy, cz, a[:, None], b[None, :])
+
+
+def table1_wind_coefficients(params, alpha_eff, beta_eff):
+    """C_L, C_D, C_C at (alpha_eff, beta_eff) in the reading of ``params``: the node-converted tables
+    interpolated, or (body axes, as the paper reads Table 1) C_X, C_Y, C_Z interpolated and converted
+    at these angles."""
+    if params.body_axes:
+        a_bp, b_bp, *body = table1_body()
+        return eqs_36_38(*(float(interp2(a_bp, b_bp, t, alpha_eff, beta_eff)) for t in body), alpha_eff, beta_eff)
+    a_bp, b_bp, *wind = table1_coefficients()
+    return tuple(float(interp2(a_bp, b_bp, t, alpha_eff, beta_eff)) for t in wind)
 
 
 def sl_atmosphere(h):
@@ -105,8 +133,7 @@ def reference_rates(params, s, c, wind_ned, extra_lift=0.0):
     beta_eff = math.asin(air_body[1] / airspeed)
     rho, sound = sl_atmosphere(s["h"])
     q_s = 0.5 * rho * airspeed**2 * area
-    a_bp, b_bp, cl, cd, cc = table1_coefficients()
-    lift, drag, side = (q_s * float(interp2(a_bp, b_bp, t, alpha_eff, beta_eff)) for t in (cl, cd, cc))
+    lift, drag, side = (q_s * c for c in table1_wind_coefficients(params, alpha_eff, beta_eff))
     lift += extra_lift
     ned_to_air = e1_paper(alpha_eff, beta_eff) @ ned_to_body  # the air-relative wind axes
     aero = ned_to_air.T @ np.array([-drag, -side, -lift])
@@ -170,6 +197,74 @@ def test_default_tables_are_table1_converted(params):
     assert np.all(np.diff(np.asarray(params.cl.values)[:, 3]) > 0) and np.all(np.asarray(params.cd.values) > 0)
 
 
+def test_default_params_hold_table1_as_printed_in_body_axes(body_params, params):
+    a_bp, b_bp, cx, cy, cz = table1_body()
+    assert body_params.body_axes and not params.body_axes and body_params.cl is None and params.cx is None
+    for table, want in ((body_params.cx, cx), (body_params.cy, cy), (body_params.cz, cz)):
+        np.testing.assert_array_equal(table.values, want)
+        np.testing.assert_array_equal(table.row_axis.breakpoints, a_bp)
+    # node by node, the two readings are the same model
+    converted = body_params.wind_tables()
+    for name in ("cl", "cd", "cc"):
+        np.testing.assert_allclose(getattr(converted, name).values, getattr(params, name).values, rtol=1e-14, atol=1e-16)
+    # one compiled program does not fly the other reading: they are different PyTrees
+    assert jax.tree.structure(body_params) != jax.tree.structure(params)
+
+
+def test_the_body_axis_reading_trims_with_the_rigid_bodys_thrust(body_params, params):
+    """The level trim at the paper's condition (200 m/s, 3000 m): C_D 0.0217 and 11.0 kN read as the
+    paper reads Table 1, against 0.0297 and 15.1 kN with the tables converted at the nodes (the
+    straight-lined -C_Z sin(alpha) part of the drag); the rigid body needs 11.1 kN there."""
+    rigid = f16.default_params(jnp.float64)
+    rb = f16.trim(rigid, 200.0, 3000.0)
+    rb_thrust = float(f16.vector_field(rigid, rb.state, rb.controls)[1].thrust)
+    trims = {name: pm.trim(p, 200.0, 3000.0) for name, p in (("body", body_params), ("wind", params))}
+    assert all(int(t.status) == Status.OK for t in trims.values())
+    thrust = {k: float(t.command.thrust) for k, t in trims.items()}
+    assert abs(thrust["body"] - rb_thrust) < 0.02 * rb_thrust, (thrust, rb_thrust)
+    assert thrust["wind"] > 1.3 * rb_thrust
+    # the drag coefficient at the trim, by Eqs. (36)-(38) at the trim's own alpha (computed here)
+    alpha = float(trims["body"].state.alpha)
+    _, cd, _ = table1_wind_coefficients(body_params, alpha, 0.0)
+    aux = pm.vector_field(body_params, trims["body"].state, trims["body"].command)[1]
+    assert float(aux.drag / (aux.air.dynamic_pressure * body_params.wing_area)) == pytest.approx(cd, rel=1e-10)
+    assert cd == pytest.approx(0.0217, abs=5e-4)
+
+
+def test_both_readings_jit_vmap_and_grad(body_params, params):
+    state = pm.trim(body_params, 200.0, 3000.0).state.replace(alpha=jnp.asarray(0.061), beta=jnp.asarray(0.031))
+    command = pm.Command(*map(jnp.asarray, (0.061, 0.031, 0.0, 2e4)))
+    wind = Wind.constant(3.0, -8.0, 1.0)
+    v_dot = jax.jit(lambda p, s: pm.derivatives(p, s, command, wind).V)
+    a, b = float(v_dot(body_params, state)), float(v_dot(params, state))
+    assert a != b  # off the nodes the readings differ, and one jitted function keeps them apart
+    np.testing.assert_allclose(v_dot(body_params, state), a)  # and the first program is not reused for the second
+    # the gradient with respect to the body-axis tables, against central differences
+    grad = jax.grad(lambda cx: v_dot(body_params.replace(cx=body_params.cx.replace(values=cx)), state))(body_params.cx.values)
+    i, j = 2, 4  # a node of the cell the state is in (alpha_eff about 3.5 deg, beta_eff about 1.5 deg)
+    assert abs(float(grad[i, j])) > 1e-3
+    eps = 1e-6
+    bumped = [v_dot(body_params.replace(cx=body_params.cx.replace(values=body_params.cx.values.at[i, j].add(k * eps))), state) for k in (1, -1)]
+    assert float(grad[i, j]) == pytest.approx((float(bumped[0]) - float(bumped[1])) / (2 * eps), rel=1e-6)
+    states = jax.tree.map(lambda x: jnp.stack([x, x * 1.01]), state)
+    np.testing.assert_allclose(jax.vmap(v_dot, in_axes=(None, 0))(body_params, states)[0], a, rtol=1e-12)
+
+
+def test_a_mixed_or_missing_set_of_tables_is_refused(body_params, params):
+    with pytest.raises(ValueError, match="give the tables cl, cd, cc .* or cx, cy, cz"):
+        body_params.replace(cl=params.cl).check()
+    with pytest.raises(ValueError, match="got cd, cl"):
+        params.replace(cc=None).check()
+    with pytest.raises(ValueError, match="tables must be one of"):
+        pm.default_params(tables="stability")
+    with pytest.raises(ValueError, match="calibration file holds C_L, C_D, C_C"):
+        pm.condition_record(body_params, 3000.0, 200.0, {})
+    from jaxflight.calibrate._calibrate import calibrate_condition
+
+    with pytest.raises(ValueError, match="calibration corrects C_L, C_D, C_C"):  # before anything is flown
+        calibrate_condition(3000.0, 200.0, initial=body_params)
+
+
 # --- Newton's law, over random states, commands and winds ---------------------
 
 angles = dict(
@@ -184,7 +279,13 @@ angles = dict(
                                  thrust=st.floats(0.0, 1.3e5))),  # fmt: skip
     w=st.lists(st.floats(-30.0, 30.0), min_size=3, max_size=3),
 )
-def test_derivatives_follow_newtons_law(params, s, c, w):
+def test_derivatives_follow_newtons_law(params, body_params, s, c, w):
+    """Both readings of Table 1, each against Newton's law with its coefficients computed here."""
+    for p in (params, body_params):
+        _check_newtons_law(p, s, c, w)
+
+
+def _check_newtons_law(params, s, c, w):
     wind_ned = np.asarray(w)
     want = reference_rates(params, s, c, wind_ned)
     state = pm.State(**{k: jnp.asarray(s.get(k, 0.0)) for k in ("V", "gamma", "psi", "x", "y", "h", "alpha", "beta", "phi", "power")})
@@ -530,18 +631,20 @@ def test_rollout_gradient_wrt_tables_and_time_constants(params):
         np.testing.assert_allclose(grads[2][i], fd, rtol=1e-5)
 
 
-def test_float32_rollout_accuracy(params):
-    p32 = pm.default_params(jnp.float32)
+@pytest.mark.parametrize("tables", pm.TABLE_READINGS)
+def test_float32_rollout_accuracy(tables):
+    params, p32 = (pm.default_params(dtype, tables=tables) for dtype in (jnp.float64, jnp.float32))
     trim = pm.trim(params, 200.0, 3000.0, bank=math.radians(30.0))
     cast = lambda tree: jax.tree.map(lambda a: jnp.asarray(a, jnp.float32), tree)  # noqa: E731
     a = pm.simulate(params, trim.state, trim.command, duration=60.0, save_every=100)
     b = pm.simulate(p32, cast(trim.state), cast(trim.command), duration=60.0, save_every=100)
     assert b.state.V.dtype == jnp.float32 and int(b.status) == Status.OK
-    # measured: 0.33 m in position, speed and altitude unchanged (the README's
+    # measured (both readings): 0.33 m in position, speed and altitude unchanged (the README's
     # figures); the bounds are about twice that
-    assert float(jnp.max(jnp.abs(b.state.V - a.state.V))) < 1e-3
-    assert float(jnp.max(jnp.abs(b.state.h - a.state.h))) < 0.02
-    assert float(jnp.max(jnp.hypot(b.state.x - a.state.x, b.state.y - a.state.y))) < 0.7
+    dv, dh = (float(jnp.max(jnp.abs(getattr(b.state, k) - getattr(a.state, k)))) for k in ("V", "h"))
+    dxy = float(jnp.max(jnp.hypot(b.state.x - a.state.x, b.state.y - a.state.y)))
+    print(f"float32 against float64, {tables} axes, 60 s: V {dv:.2e} m/s, h {dh:.2e} m, position {dxy:.3f} m")
+    assert dv < 1e-3 and dh < 0.02 and dxy < 0.7
 
 
 # --- the two models side by side --------------------------------------------------

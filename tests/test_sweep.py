@@ -510,7 +510,7 @@ def test_autopilot_task_flies_what_fly_point_mass_flies(tmp_path):
     for k in range(2):
         speed = float(res["wind_speed"][k])  # from the east: blowing towards the west
         wind = Wind.constant(north=0.0, east=-speed, down=0.0)
-        params = pm.default_params()
+        params = pm.default_params(tables="wind")  # what the point-mass tasks fly (their table factors scale C_L, C_D, C_C)
         trim = pm.trim(params, 200.0, 3000.0, gamma=0.0, heading=0.0, wind=wind)
         gains = autopilot.default_gains()
         s = autopilot.schedule(

@@ -159,6 +159,9 @@ def calibrate_condition(
     t0 = time.perf_counter()
     options = (options or _fit.FitOptions()).check()
     note = note or (lambda _m: None)
+    if initial is not None and initial.body_axes:
+        raise ValueError("a calibration corrects C_L, C_D, C_C tables, and the initial guess holds body-axis C_X, C_Y, C_Z: "
+                         "give initial.wind_tables() (Table 1 converted node by node: point_mass.default_params(tables='wind'))")  # fmt: skip
     if initial is not None and initial.tau_phi_rate is not None and not initial.second_order_bank:
         raise ValueError("the initial guess has tau_phi_rate = 0 (the first-order lag in the second-order PyTree), which "
                          "a fit cannot move: give tau_phi_rate None with FitOptions.bank_response 'first', or a positive one")  # fmt: skip

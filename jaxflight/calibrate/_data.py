@@ -280,7 +280,7 @@ def tables_params(cl, cd, cc, alpha_bp, beta_bp, taus: dict[str, float], cl_q: f
     time constants (s, keys alpha, beta, phi, and phi_rate for a second-order bank response) and
     pitch-rate lift derivative ``cl_q`` (None: none); everything else from
     :func:`point_mass.default_params`."""
-    base = pm.default_params(jnp.float64)
+    base = pm.default_params(jnp.float64, tables="wind")
     ax, bx = Axis(tuple(float(a) for a in alpha_bp), "alpha_eff"), Axis(tuple(float(b) for b in beta_bp), "beta_eff")
     table = lambda v: Table2D(values=jnp.asarray(v, jnp.float64), row_axis=ax, col_axis=bx)  # noqa: E731
     return base.replace(

@@ -218,7 +218,7 @@ def write_report(folder: Path, results: list, validation: dict | None, calibrati
     paper_tau = pm.paper_time_constants()
 
     folder.mkdir(parents=True, exist_ok=True)
-    table1 = pm.default_params(jnp.float64)
+    table1 = pm.default_params(jnp.float64, tables="wind")  # Table 1 at its nodes, beside the fitted C_L, C_D, C_C
     alpha_deg = np.degrees(table1.cl.row_axis.breakpoints)
     beta_deg = np.degrees(table1.cl.col_axis.breakpoints)
     write_figure(folder / "loss.png", loss_figure(results), dpi=100)

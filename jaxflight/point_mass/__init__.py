@@ -41,6 +41,7 @@ from jaxflight.point_mass._file import (
     save_calibration,
 )
 from jaxflight.point_mass._params import (
+    TABLE_READINGS,
     TAU_NAMES,
     Params,
     body_to_wind_coefficients,
@@ -57,7 +58,7 @@ from jaxflight.point_mass._trim import RESIDUALS, TrimResult, trim, trim_grid
 
 __all__ = [
     "LINEAR_OUTPUTS", "LINEAR_UNITS", "MODE_STATES", "linearize",
-    "FORMAT", "MAX_GAMMA", "MIN_AIRSPEED", "VERSION", "condition_record", "read_calibration", "save_calibration", "RESIDUALS", "TABLE_EDGE_TOLERANCE", "TAU_NAMES", "Aux", "Command", "Outputs", "Params",
+    "FORMAT", "MAX_GAMMA", "MIN_AIRSPEED", "VERSION", "condition_record", "read_calibration", "save_calibration", "RESIDUALS", "TABLE_EDGE_TOLERANCE", "TABLE_READINGS", "TAU_NAMES", "Aux", "Command", "Outputs", "Params",
     "State", "TrimResult", "body_to_wind_coefficients", "calibrated_params", "check_bank_state", "check_inputs",
     "check_lags_stable", "default_params", "derivatives", "envelope_limit", "envelope_status", "flight_path", "flight_path_at", "fly",
     "load_params", "loads", "outputs", "paper_step_commands", "paper_table1", "paper_time_constants", "rates", "simulate", "step", "step_response", "trim", "trim_grid",

@@ -48,7 +48,13 @@ def _digest(conditions: list) -> str:
 
 
 def condition_record(params, altitude: float, airspeed: float, provenance: dict) -> dict:
-    """One condition's entry from point-mass ``params`` calibrated at ``altitude`` (m), ``airspeed`` (m/s)."""
+    """One condition's entry from point-mass ``params`` calibrated at ``altitude`` (m), ``airspeed`` (m/s).
+
+    A calibration file holds C_L, C_D, C_C tables: params in the body-axis reading are refused
+    (``params.wind_tables()`` converts them node by node, which is another model between the nodes)."""
+    if params.body_axes:
+        raise ValueError("a calibration file holds C_L, C_D, C_C tables, and these params hold body-axis C_X, C_Y, C_Z: "
+                         "save params.wind_tables() (converted node by node; between the nodes another model)")  # fmt: skip
     return {
         "altitude_m": float(altitude),
         "airspeed_m_s": float(airspeed),
@@ -217,7 +223,7 @@ def _params_from(doc: dict, where: str, altitude, airspeed, dtype, refuse_outsid
     weights = _interpolate(hs, vs, cells, 0.0 if altitude is None else float(altitude), 1.0 if airspeed is None else float(airspeed))
     mix = lambda get: sum(w * np.asarray(get(cells[k]), float) for k, w in weights)  # noqa: E731
     first = doc["conditions"][0]
-    base = pm.default_params(dtype)
+    base = pm.default_params(dtype, tables="wind")  # a calibration holds C_L, C_D, C_C
     dtype = jnp.result_type(base.mass)
     ax = Axis(tuple(first["alpha_eff_rad"]), "alpha_eff")
     bx = Axis(tuple(first["beta_eff_rad"]), "beta_eff")

@@ -62,7 +62,7 @@ from jaxflight.air import AirData, air_data as _air_data, wind_at
 from jaxflight.flight_path import FlightPath
 from jaxflight.frames import Euler321, WindToBody
 from jaxflight.integrate import RK4_REAL_LIMIT, model_step
-from jaxflight.point_mass._params import Params
+from jaxflight.point_mass._params import Params, rotate_coefficients
 from jaxflight.status import Status
 from jaxflight.wind import Wind, check_wind
 
@@ -342,10 +342,6 @@ def _aux(params: Params, state: State, alpha_command, wind: Wind, t) -> Aux:
     # Eqs. (29)-(31): body components of the inertial velocity minus the wind (in body axes)
     wind_body = body.wind_to_body(*wind_axes.to_frame(*wind_at(wind, t, state)))
     air = _air_data(params.atmosphere, (v * ca * cb, v * sb, v * sa * cb), wind_body, state.h)
-    table = params.coefficients()
-    c_l, c_d, c_c = table.columns_at(table.row_axis.cell(air.alpha), table.col_axis.cell(air.beta))
-    qs = air.dynamic_pressure * params.wing_area
-    lift, drag, side = qs * c_l, qs * c_d, qs * c_c  # Eqs. (19)-(21)
     # Eqs. (22)-(25): E2 = E1(alpha_eff, beta_eff)^T maps the air-relative wind axes to body
     # axes; its columns, from the air velocity itself
     vax, vay, vaz = air.velocity_body
@@ -355,6 +351,12 @@ def _aux(params: Params, state: State, alpha_command, wind: Wind, t) -> Aux:
     inv_horizontal = safe_divide(1.0, horizontal)
     cae, sae = vax * inv_horizontal, vaz * inv_horizontal
     cbe, sbe = horizontal * inv_airspeed, col_x[1]
+    table = params.coefficients()
+    c_l, c_d, c_c = table.columns_at(table.row_axis.cell(air.alpha), table.col_axis.cell(air.beta))
+    if params.body_axes:  # Table 1 as the paper reads it: C_X, C_Y, C_Z converted at alpha_eff, beta_eff (Eqs. 36-38)
+        c_l, c_d, c_c = rotate_coefficients(WindToBody(sae, cae, sbe, cbe), c_l, c_d, c_c)
+    qs = air.dynamic_pressure * params.wing_area
+    lift, drag, side = qs * c_l, qs * c_d, qs * c_c  # Eqs. (19)-(21)
     col_y = (-cae * sbe, cbe, -sae * sbe)
     col_z = (-sae, jnp.zeros_like(sae), cae)
     force = tuple(drag * col_x[i] + side * col_y[i] + lift * col_z[i] for i in range(3))
@@ -517,8 +519,8 @@ def _envelope_checks(params: Params, state: State, wind, t) -> dict:
     air = _air(params, state, wind, _time(t, state))
     checks = _envelope.shared_checks(params.engine, params.atmosphere, state.h, air.mach, air.airspeed)
     checks["airspeed"] = checks["airspeed"] & (state.V >= MIN_AIRSPEED)
-    checks["alpha"] = _envelope.within(air.alpha, params.cl.row_axis, TABLE_EDGE_TOLERANCE)
-    checks["beta"] = _envelope.within(air.beta, params.cl.col_axis, TABLE_EDGE_TOLERANCE)
+    checks["alpha"] = _envelope.within(air.alpha, params.alpha_axis, TABLE_EDGE_TOLERANCE)
+    checks["beta"] = _envelope.within(air.beta, params.beta_axis, TABLE_EDGE_TOLERANCE)
     checks["gamma"] = jnp.abs(state.gamma) <= MAX_GAMMA
     return checks
 

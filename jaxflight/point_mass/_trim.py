@@ -103,9 +103,9 @@ def _initial_guess(params: Params, condition, bank_given: bool):
     phi = bank if bank_given else jnp.arctan(turn_rate * airspeed / params.g)
     weight = params.mass * params.g
     needed = weight * jnp.cos(gamma) / jnp.cos(phi) / qs
-    cl0, cl1 = params.cl(jnp.zeros_like(airspeed), sideslip), params.cl(0.1 + jnp.zeros_like(airspeed), sideslip)
+    cl0, cl1 = (params.wind_coefficients(a + jnp.zeros_like(airspeed), sideslip)[0] for a in (0.0, 0.1))
     alpha = jnp.clip(0.1 * (needed - cl0) / (cl1 - cl0), -0.1, 0.3)
-    thrust = qs * params.cd(alpha, sideslip) + weight * jnp.sin(gamma)
+    thrust = qs * params.wind_coefficients(alpha, sideslip)[1] + weight * jnp.sin(gamma)
     z = [alpha, thrust / weight] + ([] if bank_given else [phi])
     return jnp.stack(z).astype(airspeed.dtype)
 
@@ -165,7 +165,7 @@ def trim(
     bank_given = bank is not None
     if bank_given:
         check_range("bank", bank, -math.radians(80), math.radians(80), "rad")
-    b_axis = params.cl.col_axis
+    b_axis = params.beta_axis
     check_range("sideslip", sideslip, b_axis.lower, b_axis.upper, "rad", " (the range of the aerodynamic tables)")
     c, tol = trim_condition(
         params, MAX_TRIM_MACH, tol, max_iter, airspeed=airspeed, altitude=altitude, gamma=gamma,
@@ -196,7 +196,7 @@ def trim_grid(
         raise TypeError(f"params must be jaxflight.point_mass.Params, got {type(params).__name__}")
     params.check()
     wind = check_wind(wind)
-    b_axis = params.cl.col_axis
+    b_axis = params.beta_axis
     check_range("sideslip", sideslip, b_axis.lower, b_axis.upper, "rad", " (the range of the aerodynamic tables)")
     c, tol = trim_condition(params, MAX_TRIM_MACH, tol, max_iter, airspeed=200.0, altitude=3000.0, gamma=0.0,
                             turn_rate=0.0, heading=heading, sideslip=sideslip)  # fmt: skip
@@ -232,7 +232,7 @@ def _solve(params, condition, wind, bank_given, tol, max_iter) -> TrimResult:
     state = s.replace(V=speed, gamma=path.gamma, psi=path.psi, alpha=path.alpha, beta=path.beta, phi=path.phi)
     command = command.replace(alpha=path.alpha, beta=path.beta, phi=path.phi)
 
-    a_axis = params.cl.row_axis
+    a_axis = params.alpha_axis
     within = (s.power >= 0.0) & (s.power <= 100.0) & (s.alpha >= a_axis.lower) & (s.alpha <= a_axis.upper)
     finite = jnp.all(jnp.isfinite(z)) & jnp.all(jnp.isfinite(residual)) & jnp.isfinite(speed)
     status = jnp.where(

@@ -248,7 +248,8 @@ def write_report(path: Path, metrics: dict, figures: dict[str, list[str]], setti
 def _tables_description(s: ex.Setup) -> str:
     tau = ", ".join(f"{float(getattr(s.pm_params, f'tau_{k}')):.3g}" for k in ("alpha", "beta", "phi"))
     if s.tables == "paper":
-        return f"the paper's Table 1 converted to C_L, C_D, C_C, tau = {tau} s (uncalibrated)"
+        return (f"the paper's Table 1 read as the paper reads it (body-axis C_X, C_Y, C_Z converted to C_L, C_D, C_C by "
+                f"Eqs. 36-38 at the current alpha_eff, beta_eff), tau = {tau} s (uncalibrated)")
     cl_q = "" if s.pm_params.cl_q is None else f", the pitch-rate lift derivative cl_q = {float(s.pm_params.cl_q):.3g} (beyond the paper)"
     if s.pm_params.second_order_bank:
         cl_q += f" and a second-order bank response, tau_phi_rate = {float(s.pm_params.tau_phi_rate):.3g} s (beyond the paper)"

@@ -49,7 +49,8 @@ PARAMS = {
     "tau_alpha": Field("s", 0.01, 10.0, description="angle-of-attack lag time constant"),
     "tau_beta": Field("s", 0.01, 10.0, description="sideslip lag time constant"),
     "tau_phi": Field("s", 0.01, 10.0, description="bank-angle lag time constant"),
-    "cl_scale": Field("", 0.1, 10.0, description="factor on the lift-coefficient table"),
+    "cl_scale": Field("", 0.1, 10.0, description="factor on the lift-coefficient table (the point-mass tasks fly Table 1 "
+                                                 "as C_L, C_D, C_C converted at its nodes: default_params(tables='wind'))"),
     "cd_scale": Field("", 0.1, 10.0, description="factor on the drag-coefficient table"),
     "cc_scale": Field("", 0.1, 10.0, description="factor on the side-force-coefficient table"),
 }
@@ -130,7 +131,7 @@ def schedule_at(interpolation: str, times: jnp.ndarray, values: jnp.ndarray, t: 
 def _default_params(dtype: str) -> pm.Params:
     # built from the data files with NumPy checks: concrete, also when first asked for inside jit
     with jax.ensure_compile_time_eval():
-        return pm.default_params(dtype)
+        return pm.default_params(dtype, tables="wind")  # the C_L, C_D, C_C tables cl_scale, cd_scale, cc_scale scale
 
 
 def sample_params(sample: Sample, dtype: str) -> pm.Params:
