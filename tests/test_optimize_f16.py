@@ -72,3 +72,104 @@ def test_a_too_coarse_f16_transcription_is_refused_before_compiling(tmp_path):
         args.run(args)
     assert not (tmp_path / "o").exists()
     assert optimize_cli.MAX_RK4_DT["f16-climb"] == 0.02
+
+
+# --------------------------------------------------------------------------- problem files
+
+from pathlib import Path  # noqa: E402
+
+from jaxflight.optimize import _file as problem_file  # noqa: E402
+
+EXAMPLES = Path(problem_file.__file__).parent / "examples"
+
+
+@pytest.mark.parametrize(
+    "old, new, words",
+    [
+        ('kind = "reversal"', 'kind = "loop"', r"reversal_5km.toml:5: \[problem\] kind: must be one of 'climb', 'reversal'"),
+        ("altitude = 5000.0", "altitude = 20000.0", r":9: \[start\] altitude: must be within \[1000, 9000\] m"),
+        ("max_load_factor = 6.0", "max_load_factor = \"six\"", r":13: \[limits\] max_load_factor: must be a number \(g\)"),
+        ("segments = 20", "segments = 30", r":17: \[transcription\] segments: must divide intervals \(100\)"),
+        ("[limits]", "[target]\naltitude = 6000.0\n[limits]", r":12: target: a reversal ends at its start's altitude"),
+        ("max_load_factor = 6.0", "max_load_factor = 6.0\nflaps = 1", r"\[limits\] flaps: unknown field"),
+        ("[start]", "[start\n", "not valid TOML"),
+    ],
+)  # fmt: skip
+def test_problem_files_name_the_line_and_field(tmp_path, old, new, words):
+    text = (EXAMPLES / "reversal_5km.toml").read_text()
+    assert old in text
+    path = tmp_path / "reversal_5km.toml"
+    path.write_text(text.replace(old, new, 1))
+    with pytest.raises(problem_file.ProblemFileError, match=words):
+        problem_file.load_problem(path)
+
+
+def test_a_climb_must_climb_and_name_its_target(tmp_path):
+    text = (EXAMPLES / "climb_to_7km.toml").read_text()
+    for old, new, words in (("altitude = 7000.0", "altitude = 3050.0", r"\[target\] altitude: a climb must end above its start"),
+                            ("[target]\naltitude = 7000.0    # m\n", "[target]\n", r"\[target\] altitude: is required")):  # fmt: skip
+        assert old in text
+        path = tmp_path / "climb.toml"
+        path.write_text(text.replace(old, new, 1))
+        with pytest.raises(problem_file.ProblemFileError, match=words):
+            problem_file.load_problem(path)
+
+
+def test_a_bad_problem_file_is_refused_before_anything_compiles(tmp_path, capsys):
+    from jaxflight import cli
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text((EXAMPLES / "reversal_5km.toml").read_text().replace("airspeed = 220.0", "airspeed = 400.0"))
+    out = tmp_path / "out"
+    assert cli.main(["optimize", str(bad), "--out", str(out), "--quiet"]) == 2
+    assert "bad.toml:10: [start] airspeed: must be within [150, 250] m/s" in capsys.readouterr().err
+    assert not out.exists()
+    assert cli.main(["optimize", "no_such_problem", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "no such problem file, and no shipped example of that name (examples: climb_to_7km, reversal_5km)" in err
+
+
+def test_shipped_problem_files_build_the_problems_they_describe():
+    """The reversal example starts in the level trim at 5,000 m, 220 m/s of the shipped calibration
+    there (trimmed here independently), ends heading south at the same altitude and speed, and holds
+    6 g; the climb example ends level at 7,000 m, 230 m/s."""
+    import jax.numpy as jnp
+
+    from jaxflight import optimize
+    from jaxflight import point_mass as pm
+
+    assert optimize.problem_examples() == ("climb_to_7km", "reversal_5km")
+    spec = optimize.load_problem("reversal_5km")
+    assert (spec.kind, spec.altitude, spec.airspeed, spec.max_load_factor, spec.params_at) == ("reversal", 5000.0, 220.0, 6.0, (5000.0, 220.0))
+    problem, data, guess = optimize.build_problem(spec, 20, 4, 40, 15.0)
+    trim = pm.trim(pm.calibrated_params(5000.0, 220.0).smooth(), 220.0, 5000.0)
+    x0 = np.asarray(data["initial"])
+    np.testing.assert_allclose(x0[[0, 1, 5, 6]], [220.0, 0.0, 5000.0, float(trim.state.alpha)], rtol=1e-9, atol=1e-12)
+    assert problem.path_upper[0] == 6.0 and problem.path_names[0].startswith("load factor")
+    south = jnp.asarray(x0).at[2].set(np.pi).at[8].set(0.0)  # heading south, wings level: every terminal residual 0
+    np.testing.assert_allclose(problem.terminal(south, None, 10.0, data), 0.0, atol=1e-9)
+    states, controls, horizon = guess
+    assert states.shape == (21, 10) and float(horizon) == 15.0
+    climb = optimize.load_problem("climb_to_7km")
+    assert (climb.final_altitude, climb.final_airspeed, climb.params_at) == (7000.0, 230.0, (5000.0, 215.0))
+    cproblem, cdata, _ = optimize.build_problem(climb, 20, 4, 40, 50.0)
+    level = jnp.asarray(cdata["initial"]).at[0].set(230.0).at[5].set(7000.0).at[8].set(0.0)
+    np.testing.assert_allclose(cproblem.terminal(level, None, 50.0, cdata), 0.0, atol=1e-9)
+
+
+@pytest.mark.slow
+def test_a_problem_file_solves_from_the_command_line(tmp_path):
+    """End to end on a few iterations: the solve starts where the file says, stops at the iteration
+    limit it was given (status and exit code say so), and the outputs record the file."""
+    from jaxflight import cli
+
+    out = tmp_path / "reversal"
+    code = cli.main(["optimize", "reversal_5km", "--out", str(out), "--intervals", "40", "--segments", "10", "--substeps", "20",
+                     "--max-iter", "3", "--quiet"])  # fmt: skip
+    record = json.loads((out / "solution.json").read_text())
+    assert code == 1 and record["status"] == "iteration_limit" and record["iterations"] == 3
+    assert record["transcription"]["problem_file"]["kind"] == "reversal"
+    assert record["transcription"]["problem_file"]["source"].endswith("reversal_5km.toml")
+    with np.load(out / "solution.npz") as f:
+        np.testing.assert_allclose(f["states"][0, [0, 5]], [220.0, 5000.0], rtol=1e-12)
+    assert (out / "rigid_body.json").exists() and (out / "trajectory.acmi").exists()

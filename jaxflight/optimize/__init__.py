@@ -12,13 +12,16 @@ pure-JAX interior-point method.
         heading reversal and climb with the paper's point-mass model).
     fly_rigid_body / RigidBodyFlight: an F-16 problem's optimal schedule flown by the rigid-body
         F-16 under the autopilots, against the optimal path.
+    load_problem / parse_problem / ProblemFile / ProblemFileError / build_problem / problem_examples:
+        problem files (TOML): an F-16 climb or reversal from and to conditions of one's own.
 """
 
 from jaxflight import _lazy
 
 __all__ = [
-    "Options", "Problem", "RigidBodyFlight", "Solution", "SolveStatus", "Transcription", "fly_rigid_body", "guess_linear", "problems", "segment_rollout",
-    "solve", "solve_batch", "transcribe",
+    "Options", "Problem", "ProblemFile", "ProblemFileError", "RigidBodyFlight", "Solution", "SolveStatus", "Transcription",
+    "build_problem", "fly_rigid_body", "guess_linear", "load_problem", "parse_problem", "problem_examples", "problems",
+    "segment_rollout", "solve", "solve_batch", "transcribe",
 ]  # fmt: skip
 
 # imported when first used: ``jaxflight optimize --help`` builds its parser without JAX
@@ -27,6 +30,8 @@ __getattr__, __dir__ = _lazy.attach(
     submodules=("problems",),
     names={
         "jaxflight.optimize._driver": ("Solution", "guess_linear", "solve", "solve_batch"),
+        "jaxflight.optimize._file": ("ProblemFile", "ProblemFileError", "build_problem", "load_problem", "parse_problem",
+                                      "problem_examples"),
         "jaxflight.optimize._problem": ("Problem", "Transcription", "segment_rollout", "transcribe"),
         "jaxflight.optimize._rigid_body": ("RigidBodyFlight", "fly_rigid_body"),
         "jaxflight.optimize._solver": ("Options", "SolveStatus"),

@@ -1,4 +1,5 @@
-"""``jaxflight optimize PROBLEM --out DIR``: solve a built-in optimal-control problem.
+"""``jaxflight optimize PROBLEM --out DIR``: solve a built-in optimal-control problem, or one of a
+problem file (TOML, :mod:`jaxflight.optimize._file`; shipped examples by name).
 
 Writes ``DIR/solution.json`` (status, objective, horizon, iterations, violations, the most
 violated constraint, the transcription, timings), ``DIR/solution.npz`` (node times, states,
@@ -42,7 +43,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         description=f"Solve a built-in optimal-control problem and write its solution, a report and figures to DIR. "
         f"Problems: {names}.",
     )  # fmt: skip
-    opt.add_argument("problem", choices=sorted(PROBLEMS), help="the built-in problem")
+    from jaxflight.optimize._file import problem_examples
+
+    opt.add_argument("problem", metavar="PROBLEM",
+                     help=f"a built-in problem ({', '.join(sorted(PROBLEMS))}), a problem file (TOML: an F-16 climb or "
+                          f"reversal from and to conditions of your own), or a shipped example's name ({', '.join(problem_examples())})")  # fmt: skip
     opt.add_argument("--out", metavar="DIR", required=True, help="results folder (made if missing; a checkpoint there resumes)")
     opt.add_argument("--intervals", type=positive_int,
                      help="control intervals (default: bryson 1000, f16-reversal 100, f16-climb 300)")  # fmt: skip
@@ -57,15 +62,30 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _check(args) -> None:
-    """Refuse, before anything compiles, what cannot be transcribed as asked."""
-    intervals, substeps, guess_horizon = DEFAULTS[args.problem]
+    """Refuse, before anything compiles, what cannot be transcribed as asked (a problem file's
+    errors name its line and field)."""
+    args.spec = None
+    kind = args.problem
+    if kind not in PROBLEMS:
+        from jaxflight.optimize._file import load_problem
+
+        args.spec = load_problem(args.problem)
+        kind = args.spec.builtin
+    intervals, substeps, guess_horizon = DEFAULTS[kind]
+    spec = args.spec
+    if spec is not None:  # the file's transcription, where the command line gives none
+        intervals, substeps = spec.intervals or intervals, spec.substeps or substeps
+        guess_horizon = spec.guess_horizon or guess_horizon
+        if args.segments is None and spec.segments is not None and args.intervals is None:
+            args.segments = spec.segments
+    args.guess_horizon = guess_horizon
     args.intervals = intervals if args.intervals is None else args.intervals
     args.substeps = substeps if args.substeps is None else args.substeps
     if args.segments is None:
         args.segments = args.intervals // 5 if args.intervals % 5 == 0 else args.intervals
     if args.intervals % args.segments:
         raise ValueError(f"--segments {args.segments} must divide --intervals {args.intervals}")
-    dt, limit = guess_horizon / (args.intervals * args.substeps), MAX_RK4_DT[args.problem]
+    dt, limit = guess_horizon / (args.intervals * args.substeps), MAX_RK4_DT[kind]
     if dt > limit:
         need = math.ceil(guess_horizon / (limit * args.intervals))
         raise ValueError(f"RK4 step {dt:.3f} s at the initial horizon ({guess_horizon:g} s) exceeds {limit} s: "
@@ -168,6 +188,11 @@ def _setup(args):
     from jaxflight import optimize
     from jaxflight.optimize import problems
 
+    if args.spec is not None:
+        from jaxflight.optimize import _file
+
+        problem, data, guess = _file.build_problem(args.spec, args.intervals, args.segments, args.substeps, args.guess_horizon)
+        return problem, data, guess, optimize.Options(max_iter=args.max_iter or 1500, hessian="bfgs")
     if args.problem == "bryson":
         problem = problems.bryson_min_time_climb(args.intervals, args.segments, args.substeps)
         data = problems.bryson_data()
@@ -242,8 +267,11 @@ def run_command(args: argparse.Namespace) -> int:
     solution = optimize.solve(problem, guess, data, options=options, progress=not args.quiet, checkpoint=checkpoint)
     transcription = {"intervals": args.intervals, "segments": args.segments, "substeps": args.substeps,
                      "rk4_dt_s": solution.horizon / (args.intervals * args.substeps), "hessian": options.hessian}  # fmt: skip
+    if args.spec is not None:
+        transcription["problem_file"] = {"source": args.spec.source, "title": args.spec.title, "kind": args.spec.kind,
+                                         "params_at": list(args.spec.params_at)}  # fmt: skip
     extra = []
-    if args.problem.startswith("f16"):
+    if args.spec is not None or args.problem.startswith("f16"):
         flight = optimize.fly_rigid_body(problem, solution, data)
         extra = write_rigid_body(out, flight)
         print(flight.summary())

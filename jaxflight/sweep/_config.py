@@ -27,13 +27,13 @@ import dataclasses
 import hashlib
 import json
 import math
-import re
-import tomllib
 from pathlib import Path
 from typing import Any, Hashable
 
 import jax
 import jax.numpy as jnp
+
+from jaxflight._toml import ConfigError, Locator, check_keys, kind_of as _kind, loads, parse_number, resolve
 
 DTYPES = ("float64", "float32")
 NORMAL_REACH = 6.0
@@ -46,50 +46,8 @@ DEFAULT_BATCH = 2048
 (or ``chunk_size`` is smaller)."""
 
 
-class SweepConfigError(ValueError):
+class SweepConfigError(ConfigError):
     """A sweep definition that cannot be used; the message names file, line and field."""
-
-
-class Locator:
-    """Finds the line of a key in a TOML text, to point errors at it."""
-
-    _HEADER = re.compile(r"^\s*\[\[?\s*([^\]]+?)\s*\]\]?\s*(#.*)?$")
-    _KEY = re.compile(r"""^\s*((?:[A-Za-z0-9_\-]+|"[^"]*"|'[^']*')(?:\s*\.\s*(?:[A-Za-z0-9_\-]+|"[^"]*"|'[^']*'))*)\s*=""")
-
-    def __init__(self, text: str, source: str):
-        self.source = source
-        self._lines: list[tuple[tuple[str, ...], int]] = []  # (full key path, line number)
-        table: tuple[str, ...] = ()
-        for number, line in enumerate(text.splitlines(), start=1):
-            header = self._HEADER.match(line)
-            if header:
-                table = self._split(header.group(1))
-                self._lines.append((table, number))
-                continue
-            key = self._KEY.match(line)
-            if key:
-                self._lines.append((table + self._split(key.group(1)), number))
-
-    @staticmethod
-    def _split(dotted: str) -> tuple[str, ...]:
-        return tuple(part.strip().strip("\"'") for part in dotted.split("."))
-
-    def line(self, path: tuple[str, ...]) -> int | None:
-        """The line defining ``path`` or, failing that, its nearest enclosing key or table."""
-        best, best_len = None, 0
-        for full, number in self._lines:
-            n = len(full)
-            if n > best_len and path[:n] == full:
-                best, best_len = number, n
-        return best
-
-    def error(self, path: tuple[str, ...], problem: str) -> SweepConfigError:
-        """An error for the field at ``path`` (table names then key)."""
-        line = self.line(path)
-        where = f"{self.source}:{line}" if line is not None else self.source
-        table, key = ".".join(path[:-1]), path[-1] if path else ""
-        field = f"[{table}] {key}" if table else key
-        return SweepConfigError(f"{where}: {field}: {problem}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -368,30 +326,6 @@ def _parse_distribution(loc: Locator, path: tuple[str, ...], raw: dict) -> Distr
     return Distribution(kind, a, b)
 
 
-def _kind(value: Any) -> str:
-    return {str: "text", bool: "true/false", list: "a list", dict: "a table"}.get(type(value), type(value).__name__)
-
-
-def parse_number(loc: Locator, path: tuple[str, ...], raw: Any, lower: float, upper: float, unit: str, integer: bool = False):
-    """A plain number (or whole number) within [lower, upper]."""
-    ok = (isinstance(raw, int) if integer else isinstance(raw, (int, float))) and not isinstance(raw, bool)
-    if not ok:
-        raise loc.error(path, f"must be {'a whole number' if integer else 'a number'}{f' ({unit})' if unit else ''}, got {_kind(raw)}")
-    if not (math.isfinite(raw) and lower <= raw <= upper):
-        raise loc.error(path, f"must be within [{lower:g}, {upper:g}]{f' {unit}' if unit else ''}, got {raw!r}")
-    return int(raw) if integer else float(raw)
-
-
-def check_keys(loc: Locator, path: tuple[str, ...], table: Any, allowed: dict | set, what: str) -> dict:
-    """``table`` as a dict with only ``allowed`` keys (unknown keys name the allowed ones)."""
-    if not isinstance(table, dict):
-        raise loc.error(path, f"must be a table, got {_kind(table)}")
-    for key in table:
-        if key not in allowed:
-            raise loc.error(path + (key,), f"unknown field for {what}; allowed: {', '.join(sorted(allowed))}")
-    return table
-
-
 def parse_inputs(loc: Locator, section: str, table: dict, fields: dict[str, Field], what: str) -> list[tuple[str, Distribution]]:
     """The ``(column, Distribution)`` pairs of one table (``[initial]``, ``[params]``, ...)."""
     check_keys(loc, (section,), table, fields, what)
@@ -431,28 +365,14 @@ def load_sweep(path: str | Path) -> Sweep:
     ``path`` is a file, or the name of an example shipped with the package (:func:`examples`,
     e.g. ``"crosswind_approach"``) where no such file exists.
     """
-    path = Path(path)
-    shipped = EXAMPLES_DIR / f"{path.name.removesuffix('.toml')}.toml"
-    if not path.exists() and path.parent == Path(".") and shipped.exists():
-        path = shipped
-    elif not path.exists() and path.parent == Path(".") and path.suffix != ".toml":
-        raise SweepConfigError(f"{path}: no such sweep file, and no shipped example of that name (examples: {', '.join(examples())})")
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise SweepConfigError(f"{path}: cannot read the sweep file: {exc.strerror or exc}") from exc
-    return parse_sweep(text, str(path))
+    return parse_sweep(*resolve(path, EXAMPLES_DIR, "sweep file", SweepConfigError))
 
 
 def parse_sweep(text: str, source: str = "<sweep>") -> Sweep:
     """Validate a sweep definition given as TOML text (``source`` names it in errors)."""
     from jaxflight.sweep._tasks import get_task, models, task_names
 
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepConfigError(f"{source}: not valid TOML: {exc}") from exc
-    loc = Locator(text, source)
+    raw, loc = loads(text, source, SweepConfigError)
     check_keys(loc, (), raw, {"sweep", "initial", "wind", "params", "maneuver", "output"}, "a sweep file")
     for table in ("sweep", "initial", "maneuver"):
         if table not in raw:
