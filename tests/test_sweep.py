@@ -216,6 +216,7 @@ def test_metrics_status_is_the_first_problem_before_the_end():
 # --- runs ----------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_reference_run_loads_in_sample_order(reference):
     results = sw.load(reference)
     np.testing.assert_array_equal(results["index"], np.arange(REFERENCE_SAMPLES))
@@ -350,6 +351,7 @@ def test_sigkill_then_resume_gives_the_same_files(reference, tmp_path, env):
     assert {name: got.get(name) for name in results_files} == {name: want[name] for name in results_files}
 
 
+@pytest.mark.slow
 def test_errors_leave_existing_results_untouched(reference, tmp_path, capsys):
     before = tree_digest(reference)
     other = sw.load_sweep(DEMO).replace(samples=REFERENCE_SAMPLES, seed=1)
@@ -498,6 +500,7 @@ def _fly_sweep(text: str, tmp_path) -> sw.Results:
     return sweep, sw.load(tmp_path / "out")
 
 
+@pytest.mark.slow
 def test_autopilot_task_flies_what_fly_point_mass_flies(tmp_path):
     """The task's shared schedule plus per-sample trim offsets against a schedule
     built with autopilot.schedule() for that sample's trim and flown directly."""
@@ -525,6 +528,7 @@ def test_autopilot_task_flies_what_fly_point_mass_flies(tmp_path):
     assert np.all(np.degrees(res["final_psi"]) > 15.0) and np.all(np.abs(res["final_h"] - 3000.0) < 30.0)
 
 
+@pytest.mark.slow
 def test_rigid_body_autopilot_task_holds_its_trim_in_a_crosswind(tmp_path):
     """Trimmed, turned to the heading and given the wind, the F-16 flies on
     straight and level under its autopilots: a crosswind moves it by the wind."""
