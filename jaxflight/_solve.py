@@ -14,6 +14,7 @@ function theorem, dz = -J^-1 df, not from differentiating the iterations.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Callable
 
@@ -44,20 +45,24 @@ HALVINGS = 12
 
 
 def _newton(f, z0, tol, max_iter):
-    """Damped Newton iteration on ``f(z) = 0``; returns (z, [iterations, converged]).
+    """Damped Newton iteration on ``f(z) = 0``; returns (z, f(z), [iterations, converged]).
 
     Each pass of the loop evaluates ``f`` and its Jacobian once, at a trial point: the full
     Newton step from the last accepted point, or that step halved again while the largest
     residual component does not decrease (after :data:`HALVINGS` halvings the full step is
     taken anyway). A trial that decreases it is accepted, and its Jacobian gives the next
-    step. One copy of ``f`` in the program, not one per use (the start, the Jacobian, the
-    line search): the trim compiles in a fraction of the time.
+    step. One copy of ``f`` (and its Jacobian) in the program, not one per use (the start, the
+    Jacobian, the line search, the residual returned).
     """
 
     def norm(r):
         return jnp.max(jnp.abs(r))
 
-    value_and_jacobian = jax.jacfwd(lambda z: (f(z), f(z)), has_aux=True)
+    def twice(z):
+        r = f(z)
+        return r, r
+
+    value_and_jacobian = jax.jacfwd(twice, has_aux=True)
     dtype = z0.dtype
 
     def body(carry):
@@ -78,28 +83,42 @@ def _newton(f, z0, tol, max_iter):
         _, r, _, _, _, it = carry
         return (it < max_iter) & ~(norm(r) <= tol)
 
-    # the start is the first trial, against an infinite residual: accepted as iteration 0
-    start = (z0, jnp.full_like(z0, jnp.inf), jnp.zeros_like(z0), jnp.int32(0), z0, jnp.int32(-1))
+    # the start is the first trial, against an infinite residual: accepted as iteration 0. Every
+    # part of the carry derives from z0, so under vmap all are batched from the start and the loop
+    # is batched in one pass, not two
+    def like(value, x, dtype=dtype):  # value in x's shape, computed from x (batched as x is)
+        return jnp.where(jnp.isnan(x), value, value).astype(dtype)
+
+    start = (z0, like(jnp.inf, z0), like(0.0, z0), like(0, z0[0], jnp.int32), z0, like(-1, z0[0], jnp.int32))
     z, r, _, _, _, it = lax.while_loop(cond, body, start)
-    # diagnostics as floats: custom_root differentiates its auxiliary output
-    return z, jnp.stack([it.astype(z.dtype), (norm(r) <= tol).astype(z.dtype)])
+    return z, r, jnp.stack([it.astype(z.dtype), (norm(r) <= tol).astype(z.dtype)])
 
 
 def solve_trim(f: Callable[[jnp.ndarray], jnp.ndarray], z0: jnp.ndarray, tol: float, max_iter: int):
-    """Solve ``f(z) = 0`` from ``z0``; returns (z, iterations int32, converged bool).
+    """Solve ``f(z) = 0`` from ``z0``; returns (z, residual f(z), iterations int32, converged bool).
 
-    ``z0`` is not differentiated (it is a guess); z is, implicitly.
+    ``z0`` is not differentiated (it is a guess); z is, implicitly: dz = -J^-1 df, with df the
+    change of ``f`` at the solution with what it closes over. The tangent rule is traced only when
+    the solution is differentiated.
     """
+    g, consts = jax.closure_convert(f, z0)
+    z, r, diagnostics = _implicit(g, tol, max_iter, lax.stop_gradient(z0), *consts)
+    return z, r, diagnostics[0].astype(jnp.int32), diagnostics[1] > 0.5
 
-    def solve(g, z_start):
-        return _newton(g, z_start, tol, max_iter)
 
-    def tangent_solve(g, y):
-        return jnp.linalg.solve(jax.jacfwd(g)(y), y)
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2))
+def _implicit(g, tol, max_iter, z0, *consts):
+    return _newton(lambda z: g(z, *consts), z0, tol, max_iter)
 
-    z, diagnostics = lax.custom_root(f, lax.stop_gradient(z0), solve, tangent_solve, has_aux=True)
-    diagnostics = lax.stop_gradient(diagnostics)
-    return z, diagnostics[0].astype(jnp.int32), diagnostics[1] > 0.5
+
+@_implicit.defjvp
+def _implicit_jvp(g, tol, max_iter, primals, tangents):
+    z0, *consts = primals
+    out = z, r, diagnostics = _implicit(g, tol, max_iter, z0, *consts)
+    _, df = jax.jvp(lambda *c: g(z, *c), tuple(consts), tuple(tangents[1:]))
+    dz = jnp.linalg.solve(jax.jacfwd(lambda x: g(x, *consts))(z), -df)
+    # at the solution f(z(c), c) = 0 for every c: the residual's tangent is J dz + df = 0
+    return out, (dz, jnp.zeros_like(r), jnp.zeros_like(diagnostics))
 
 
 def trim_condition(params, max_mach: float, tol: float | None, max_iter: int, **condition) -> tuple[dict, float]:
@@ -142,17 +161,14 @@ GRID_AXES = ("airspeed", "altitude", "gamma", "turn_rate")
 """The axes of a grid of trims, in this order (m/s, m, rad, rad/s)."""
 
 
-def grid_conditions(params, max_mach: float, **axes) -> tuple[tuple[int, ...], dict, jnp.ndarray]:
-    """The conditions of a grid of trims: ``(shape, values, inside)``.
+def grid_conditions(**axes) -> tuple[tuple[int, ...], dict]:
+    """The conditions of a grid of trims: ``(shape, values)``.
 
     ``axes`` holds :data:`GRID_AXES`, each a number or a 1-D sequence; the grid is their outer
     product (``indexing="ij"``), and ``shape`` has one dimension per axis given as a sequence (a
-    number adds none). ``values`` are the flattened conditions in the params' dtype; ``inside`` is
-    True where the condition is within the envelope of :func:`trim_condition` (the others are
-    not solved: their trims get status ``LEFT_ENVELOPE``). Non-finite values raise ``ValueError``
-    naming the axis.
+    number adds none). ``values`` are the flattened conditions (NumPy float64). Non-finite values
+    raise ``ValueError`` naming the axis.
     """
-    dtype = jnp.result_type(params.mass)
     shape, columns = [], []
     for name in GRID_AXES:
         value = np.asarray(axes[name], dtype=float)
@@ -166,26 +182,28 @@ def grid_conditions(params, max_mach: float, **axes) -> tuple[tuple[int, ...], d
             shape.append(value.size)
         columns.append(np.atleast_1d(value))
     mesh = np.meshgrid(*columns, indexing="ij")
-    values = {name: jnp.asarray(m.ravel(), dtype) for name, m in zip(GRID_AXES, mesh)}
+    return tuple(shape), {name: m.ravel() for name, m in zip(GRID_AXES, mesh)}
+
+
+def inside_envelope(params, max_mach: float, values: dict) -> jnp.ndarray:
+    """True where a condition of ``values`` (:data:`GRID_AXES`) is within the envelope of
+    :func:`trim_condition`; traceable."""
     top = _envelope.ceiling(params.engine, params.atmosphere)
     v, h, g, r = (values[n] for n in GRID_AXES)
-    h_clipped = jnp.clip(h, 0.0, top)
-    mach = v / _atmosphere.evaluate(params.atmosphere, h_clipped).speed_of_sound
-    inside = (
+    mach = v / _atmosphere.evaluate(params.atmosphere, jnp.clip(h, 0.0, top)).speed_of_sound
+    return (
         (v >= _envelope.MIN_AIRSPEED) & (h >= 0.0) & (h <= top) & (jnp.abs(g) <= MAX_TRIM_GAMMA)
         & (jnp.abs(r) <= MAX_TRIM_TURN_RATE) & (mach <= max_mach)
     )  # fmt: skip
-    return tuple(shape), values, inside
 
 
 def safe_conditions(values: dict, inside: jnp.ndarray) -> dict:
     """``values`` with the conditions outside the envelope replaced by the first inside one (or
-    200 m/s, 3,000 m, level): solved and then discarded, they cost no extra Newton iterations."""
-    if bool(jnp.any(inside)):
-        first = int(jnp.argmax(inside))
-        ref = {n: values[n][first] for n in GRID_AXES}
-    else:
-        ref = dict(zip(GRID_AXES, (200.0, 3000.0, 0.0, 0.0)))
+    200 m/s, 3,000 m, level): solved and then discarded, they cost no extra Newton iterations.
+    Traceable."""
+    first = jnp.argmax(inside)
+    default = dict(zip(GRID_AXES, (200.0, 3000.0, 0.0, 0.0)))
+    ref = {n: jnp.where(jnp.any(inside), values[n][first], default[n]) for n in GRID_AXES}
     return {n: jnp.where(inside, values[n], ref[n]) for n in GRID_AXES}
 
 
@@ -203,14 +221,31 @@ def mark_outside(result, inside: jnp.ndarray, left_envelope: int):
     return result.replace(status=jnp.where(inside, result.status, left_envelope).astype(jnp.int32))
 
 
-def solve_grid(params, max_mach: float, solve: Callable, **axes):
-    """Trims of the grid ``axes`` (:func:`grid_conditions`), ``solve(airspeed, altitude, gamma,
-    turn_rate)`` solving one condition, vmapped over all: a trim result whose leading dimensions
-    are the grid's, those outside the envelope NaN with status ``LEFT_ENVELOPE``."""
+def solve_grid(params, max_mach: float, solve: Callable, args, tol: float, max_iter: int, **axes):
+    """Trims of the grid ``axes`` (:func:`grid_conditions`) in one compiled program: a trim result
+    whose leading dimensions are the grid's, those outside the envelope NaN with status
+    ``LEFT_ENVELOPE``.
+
+    ``solve(params, args, airspeed, altitude, gamma, turn_rate, tol=tol, max_iter=max_iter)``
+    solves one condition (vmapped over all); it is a module-level function (the compiled program
+    is cached on it), ``args`` a pytree of what else it needs (heading, wind, ...).
+    """
+    shape, values = grid_conditions(**axes)
+    dtype = jnp.result_type(params.mass)
+    values = {n: jnp.asarray(v, dtype) for n, v in values.items()}
+    return _solve_grid(solve, max_mach, shape, tol, max_iter, params, args, values)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1, 2, 3, 4))
+def _solve_grid(solve, max_mach, shape, tol, max_iter, params, args, values):
     from jaxflight.status import Status
 
-    shape, values, inside = grid_conditions(params, max_mach, **axes)
+    inside = inside_envelope(params, max_mach, values)
     c = safe_conditions(values, inside)
-    result = jax.vmap(solve)(*(c[n] for n in GRID_AXES))
+
+    def one(v, h, g, r):
+        return solve(params, args, v, h, g, r, tol=tol, max_iter=max_iter)
+
+    result = jax.vmap(one)(*(c[n] for n in GRID_AXES))
     result = mark_outside(result, inside, int(Status.LEFT_ENVELOPE))
     return jax.tree.map(lambda a: a.reshape(shape + a.shape[1:]), result)

@@ -185,10 +185,13 @@ def trim_grid(
     c, tol = trim_condition(params, MAX_TRIM_MACH, tol, max_iter, airspeed=200.0, altitude=3000.0, gamma=0.0,
                             turn_rate=0.0, heading=heading)  # fmt: skip
 
-    def one(v, h, g, r):
-        return _solve(params, v, h, g, r, c["heading"], wind, tol, max_iter)
+    return solve_grid(params, MAX_TRIM_MACH, _grid_one, (c["heading"], wind), tol, max_iter,
+                      airspeed=airspeed, altitude=altitude, gamma=gamma, turn_rate=turn_rate)  # fmt: skip
 
-    return solve_grid(params, MAX_TRIM_MACH, one, airspeed=airspeed, altitude=altitude, gamma=gamma, turn_rate=turn_rate)
+
+def _grid_one(params, args, airspeed, altitude, gamma, turn_rate, *, tol, max_iter):
+    heading, wind = args
+    return _solve(params, airspeed, altitude, gamma, turn_rate, heading, wind, tol, max_iter)
 
 
 @functools.partial(jax.jit, static_argnames=("tol", "max_iter"))
@@ -199,9 +202,8 @@ def _solve(params, airspeed, altitude, gamma, turn_rate, heading, wind, tol, max
     def f(z):
         return _residual(params, z, condition)
 
-    z, iterations, converged = solve_trim(f, _initial_guess(params, condition), tol, max_iter)
+    z, residual, iterations, converged = solve_trim(f, _initial_guess(params, condition), tol, max_iter)
     state, controls = _unpack(z, airspeed, altitude, turn_rate)
-    residual = f(z)
 
     # turn to the heading and add the wind: inertial velocity = air velocity + wind (in body axes)
     state = state.replace(psi=heading)

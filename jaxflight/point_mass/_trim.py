@@ -201,10 +201,14 @@ def trim_grid(
     c, tol = trim_condition(params, MAX_TRIM_MACH, tol, max_iter, airspeed=200.0, altitude=3000.0, gamma=0.0,
                             turn_rate=0.0, heading=heading, sideslip=sideslip)  # fmt: skip
 
-    def one(v, h, g, r):
-        return _solve(params, (v, h, g, c["sideslip"], jnp.zeros_like(v), c["heading"], r), wind, False, tol, max_iter)
+    return solve_grid(params, MAX_TRIM_MACH, _grid_one, (c["sideslip"], c["heading"], wind), tol, max_iter,
+                      airspeed=airspeed, altitude=altitude, gamma=gamma, turn_rate=turn_rate)  # fmt: skip
 
-    return solve_grid(params, MAX_TRIM_MACH, one, airspeed=airspeed, altitude=altitude, gamma=gamma, turn_rate=turn_rate)
+
+def _grid_one(params, args, airspeed, altitude, gamma, turn_rate, *, tol, max_iter):
+    sideslip, heading, wind = args
+    condition = (airspeed, altitude, gamma, sideslip, jnp.zeros_like(airspeed), heading, turn_rate)
+    return _solve(params, condition, wind, False, tol, max_iter)
 
 
 @functools.partial(jax.jit, static_argnames=("bank_given", "tol", "max_iter"))
@@ -216,7 +220,7 @@ def _solve(params, condition, wind, bank_given, tol, max_iter) -> TrimResult:
         v_dot, gamma_dot, psi_dot = _path_rates(params, state, command)
         return jnp.stack([v_dot, gamma_dot] + ([] if bank_given else [psi_dot - turn_rate]))
 
-    z, iterations, converged = solve_trim(f, _initial_guess(params, condition, bank_given), tol, max_iter)
+    z, _, iterations, converged = solve_trim(f, _initial_guess(params, condition, bank_given), tol, max_iter)
     air_state, command = _air_state(params, z, condition, bank_given)
     v_dot, gamma_dot, psi_dot = _path_rates(params, air_state, command)
     residual = jnp.stack([v_dot, gamma_dot, psi_dot - turn_rate if not bank_given else jnp.zeros_like(psi_dot)])
