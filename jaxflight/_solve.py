@@ -221,26 +221,29 @@ def mark_outside(result, inside: jnp.ndarray, left_envelope: int):
     return result.replace(status=jnp.where(inside, result.status, left_envelope).astype(jnp.int32))
 
 
-def solve_grid(params, max_mach: float, solve: Callable, args, tol: float, max_iter: int, **axes):
+def solve_grid(params, max_mach: float, solve: Callable, args, tol: float, max_iter: int, within: Callable | None = None, **axes):
     """Trims of the grid ``axes`` (:func:`grid_conditions`) in one compiled program: a trim result
     whose leading dimensions are the grid's, those outside the envelope NaN with status
     ``LEFT_ENVELOPE``.
 
     ``solve(params, args, airspeed, altitude, gamma, turn_rate, tol=tol, max_iter=max_iter)``
     solves one condition (vmapped over all); it is a module-level function (the compiled program
-    is cached on it), ``args`` a pytree of what else it needs (heading, wind, ...).
+    is cached on it), ``args`` a pytree of what else it needs (heading, wind, ...). ``within(params,
+    values)``, also module-level, narrows the envelope (True where a condition is solved).
     """
     shape, values = grid_conditions(**axes)
     dtype = jnp.result_type(params.mass)
     values = {n: jnp.asarray(v, dtype) for n, v in values.items()}
-    return _solve_grid(solve, max_mach, shape, tol, max_iter, params, args, values)
+    return _solve_grid(solve, max_mach, shape, tol, max_iter, within, params, args, values)
 
 
-@functools.partial(jax.jit, static_argnums=(0, 1, 2, 3, 4))
-def _solve_grid(solve, max_mach, shape, tol, max_iter, params, args, values):
+@functools.partial(jax.jit, static_argnums=(0, 1, 2, 3, 4, 5))
+def _solve_grid(solve, max_mach, shape, tol, max_iter, within, params, args, values):
     from jaxflight.status import Status
 
     inside = inside_envelope(params, max_mach, values)
+    if within is not None:
+        inside = inside & within(params, values)
     c = safe_conditions(values, inside)
 
     def one(v, h, g, r):

@@ -344,8 +344,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help=f"run only these experiments (repeat or comma-separate): {', '.join(EXPERIMENTS)}")  # fmt: skip
     rep.add_argument("--dt", type=_positive(float), default=0.01, help="RK4 step, s (default 0.01; a step too large for stability is refused)")
     rep.add_argument("--float32", action="store_true", help="compute in float32 (default float64)")
-    rep.add_argument("--tables", choices=("calibrated", "paper"), default="calibrated",
-                     help="point-mass tables: the shipped calibration against this F-16 (default), or the paper's Table 1 as printed")
+    rep.add_argument("--tables", choices=("calibrated", "paper", "scheduled"), default="calibrated",
+                     help="point-mass tables: the shipped calibration against this F-16 at 3000 m, 200 m/s (default), the paper's "
+                          "Table 1 as printed, or the shipped calibration scheduled by altitude and airspeed along the flight")
     rep.add_argument("--quiet", action="store_true", help="no progress bar")
     rep.set_defaults(run=_reproduce)
 

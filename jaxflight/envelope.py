@@ -37,11 +37,13 @@ def inside(engine: EngineParams, atmosphere_model: str, altitude, mach, airspeed
     return all_within(shared_checks(engine, atmosphere_model, altitude, mach, airspeed))
 
 
-LIMITS = ("altitude_low", "altitude_high", "mach", "airspeed", "alpha", "beta", "gamma")
+LIMITS = ("altitude_low", "altitude_high", "mach", "airspeed", "alpha", "beta", "gamma", "schedule")
 """The envelope's limits, in the order :func:`first_limit` names them: altitude below sea level (a
 landing or a crash), above the ceiling; Mach above the thrust tables'; airspeed (or the point
 mass's speed) below :data:`MIN_AIRSPEED`; alpha or beta outside the aerodynamic tables; the point
-mass's |gamma| above its limit. A limit code is 0 inside the envelope, else 1 + the index here."""
+mass's |gamma| above its limit; the point mass's altitude or airspeed off the grid of its
+scheduled params (:class:`jaxflight.point_mass.ScheduledParams`). A limit code is 0 inside the
+envelope, else 1 + the index here."""
 
 
 def shared_checks(engine: EngineParams, atmosphere_model: str, altitude, mach, airspeed) -> dict:

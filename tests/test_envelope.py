@@ -43,5 +43,6 @@ def test_point_mass_names_the_limit_it_crossed():
 
 def test_limit_codes_are_named_and_bounded():
     assert [describe_limit(i + 1) for i in range(len(LIMITS))] == list(LIMITS)
-    with pytest.raises(ValueError, match="limit code must be 0 to 7"):
-        describe_limit(8)
+    assert describe_limit(8) == "schedule"
+    with pytest.raises(ValueError, match="limit code must be 0 to 8"):
+        describe_limit(9)

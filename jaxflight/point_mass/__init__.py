@@ -35,8 +35,10 @@ from jaxflight.point_mass._file import (
     FORMAT,
     VERSION,
     calibrated_params,
+    calibrated_schedule,
     condition_record,
     load_params,
+    load_schedule,
     read_calibration,
     save_calibration,
 )
@@ -50,6 +52,7 @@ from jaxflight.point_mass._params import (
     paper_table1,
     paper_time_constants,
 )
+from jaxflight.point_mass._schedule import SCHEDULED, ScheduledParams, params_at, schedule_of
 from jaxflight.point_mass._linear import MODE_STATES, linearize
 from jaxflight.point_mass._linear import OUTPUTS as LINEAR_OUTPUTS
 from jaxflight.point_mass._linear import UNITS as LINEAR_UNITS
@@ -62,5 +65,5 @@ __all__ = [
     "State", "TrimResult", "body_to_wind_coefficients", "calibrated_params", "check_bank_state", "check_inputs",
     "check_lags_stable", "default_params", "derivatives", "envelope_limit", "envelope_status", "flight_path", "flight_path_at", "fly",
     "load_params", "loads", "outputs", "paper_step_commands", "paper_table1", "paper_time_constants", "rates", "simulate", "step", "step_response", "trim", "trim_grid",
-    "vector_field",
+    "vector_field", "SCHEDULED", "ScheduledParams", "params_at", "schedule_of", "calibrated_schedule", "load_schedule",
 ]  # fmt: skip

@@ -269,3 +269,62 @@ def calibrated_params(altitude: float = 3000.0, airspeed: float = 200.0, dtype=N
     with resources.as_file(path) as file:
         doc = read_calibration(file)  # once: the checks and the params come from the same reading
     return _params_from(doc, SHIPPED_CALIBRATION, altitude, airspeed, dtype, refuse_outside="the shipped calibration")
+
+
+def _schedule_from(doc: dict, where: str, dtype):
+    """The :class:`~jaxflight.point_mass.ScheduledParams` of a read calibration document."""
+    import jax.numpy as jnp
+
+    from jaxflight._tables import Axis
+    from jaxflight.point_mass._schedule import ScheduledParams
+
+    hs, vs, cells = grid_of(doc["conditions"], where)
+    if hs.size < 2 or vs.size < 2:
+        raise ValueError(f"{where} holds {hs.size} altitude(s) x {vs.size} airspeed(s): a schedule needs at least 2 of each; "
+                         "point_mass.load_params gives the params of its conditions")  # fmt: skip
+    base = _params_from(doc, where, hs[0], vs[0], dtype)  # node (0, 0): the shared fields and the structure
+    dtype = jnp.result_type(base.mass)
+
+    def stack(get):
+        return jnp.asarray(np.array([[get(cells[i, j]) for j in range(vs.size)] for i in range(hs.size)], float), dtype)
+
+    nodes = {n: stack(lambda c, n=n: c[n]) for n in ("cl", "cd", "cc")}
+    nodes.update({f"tau_{k}": stack(lambda c, k=k: c["tau_s"][k]) for k in ("alpha", "beta", "phi")})
+    if base.cl_q is not None:
+        nodes["cl_q"] = stack(lambda c: c["cl_q"])
+    if base.tau_phi_rate is not None:
+        nodes["tau_phi_rate"] = stack(lambda c: c["tau_phi_rate_s"])
+    return ScheduledParams(base=base, nodes=nodes, altitude=Axis(tuple(hs), "altitude"), airspeed=Axis(tuple(vs), "airspeed")).check()
+
+
+def load_schedule(path, dtype=None):
+    """Point-mass params that follow the flight, from a calibration file of several conditions
+    (``jaxflight calibrate --out``): a :class:`~jaxflight.point_mass.ScheduledParams`, interpolated
+    bilinearly in altitude and airspeed at every evaluation of the model; off the grid the
+    status is ``LEFT_ENVELOPE`` (limit ``"schedule"``).
+
+    Args:
+        path: the file; it must hold a rectangular grid of at least 2 altitudes x 2 airspeeds.
+        dtype: floating dtype (default JAX's default float).
+
+    Raises:
+        ValueError: the file is missing, corrupt or foreign, or holds fewer conditions than a grid.
+    """
+    return _schedule_from(read_calibration(path), str(path), dtype)
+
+
+def calibrated_schedule(dtype=None):
+    """The shipped calibration (:data:`SHIPPED_CALIBRATION`, 1,000-9,000 m x 150-250 m/s) as params
+    that follow the flight: :func:`calibrated_params` at the current altitude and airspeed, at
+    every RK4 stage (a :class:`~jaxflight.point_mass.ScheduledParams`). A flight that leaves the
+    grid ends with status ``LEFT_ENVELOPE`` (limit ``"schedule"``), never on extrapolated tables.
+
+    Args:
+        dtype: floating dtype (default JAX's default float).
+    """
+    from importlib import resources
+
+    path = resources.files("jaxflight") / "data" / SHIPPED_CALIBRATION
+    with resources.as_file(path) as file:
+        doc = read_calibration(file)
+    return _schedule_from(doc, SHIPPED_CALIBRATION, dtype)

@@ -62,6 +62,7 @@ from jaxflight.air import AirData, air_data as _air_data, wind_at
 from jaxflight.flight_path import FlightPath
 from jaxflight.frames import Euler321, WindToBody
 from jaxflight.integrate import RK4_REAL_LIMIT, model_step
+from jaxflight.point_mass._schedule import ScheduledParams
 from jaxflight.point_mass._params import Params, rotate_coefficients
 from jaxflight.status import Status
 from jaxflight.wind import Wind, check_wind
@@ -218,8 +219,9 @@ def check_inputs(params: Params, state: State, command: Command | None = None) -
     ``command`` are the model's types with floating scalar fields of the params' dtype (trace
     time); with concrete values also that they are finite and the speed at least
     :data:`MIN_AIRSPEED`."""
-    if not isinstance(params, Params):
-        raise TypeError(f"params must be jaxflight.point_mass.Params (from point_mass.default_params()), got {type(params).__name__}")
+    if not isinstance(params, (Params, ScheduledParams)):
+        raise TypeError(f"params must be jaxflight.point_mass.Params (from point_mass.default_params()) or ScheduledParams "
+                        f"(point_mass.calibrated_schedule()), got {type(params).__name__}")  # fmt: skip
     params.check()
     dtype = jnp.result_type(params.mass)
     for arg, obj, cls in (("state", state, State), ("command", command, Command)):
@@ -309,10 +311,10 @@ def check_lags_stable(params: Params, dt: float) -> None:
     """``ValueError`` if a concrete time constant of the params is too short for RK4 at step ``dt``
     (s): the lag's mode -1/tau would grow instead of decay (traced params are not checked)."""
     for name in ("tau_alpha", "tau_beta", "tau_phi", *(("tau_phi_rate",) if params.second_order_bank else ())):
-        value = concrete(getattr(params, name))
+        value = params.shortest(name) if isinstance(params, ScheduledParams) else concrete(getattr(params, name))
         if value is not None and dt > RK4_REAL_LIMIT * float(value):
             raise ValueError(
-                f"Params.{name} = {float(value):g} s is too short for dt = {dt:g} s: RK4 integrates a lag stably only "
+                f"Params.{name} = {float(value):g} s{' (the shortest node of the schedule)' if isinstance(params, ScheduledParams) else ''} is too short for dt = {dt:g} s: RK4 integrates a lag stably only "
                 f"for dt <= {RK4_REAL_LIMIT:g} tau; use dt <= {RK4_REAL_LIMIT * float(value):.4g} s or a longer {name}"
             )
 
@@ -336,12 +338,15 @@ def _frames(state: State) -> tuple[Euler321, WindToBody]:
     return Euler321(sf, cf, sg, cg, sp, cp), WindToBody(sa, ca, sb, cb)
 
 
-def _aux(params: Params, state: State, alpha_command, wind: Wind, t) -> Aux:
+def _aux(params: Params | ScheduledParams, state: State, alpha_command, wind: Wind, t) -> Aux:
     wind_axes, body = _frames(state)
     v, ca, sa, cb, sb = state.V, body.cos_alpha, body.sin_alpha, body.cos_beta, body.sin_beta
     # Eqs. (29)-(31): body components of the inertial velocity minus the wind (in body axes)
     wind_body = body.wind_to_body(*wind_axes.to_frame(*wind_at(wind, t, state)))
     air = _air_data(params.atmosphere, (v * ca * cb, v * sb, v * sa * cb), wind_body, state.h)
+    schedule = params if isinstance(params, ScheduledParams) else None
+    if schedule is not None:  # a schedule's time constants and cl_q at the air data (its tables below)
+        params = schedule.scalars_at(state.h, air.airspeed)
     # Eqs. (22)-(25): E2 = E1(alpha_eff, beta_eff)^T maps the air-relative wind axes to body
     # axes; its columns, from the air velocity itself
     vax, vay, vaz = air.velocity_body
@@ -351,8 +356,11 @@ def _aux(params: Params, state: State, alpha_command, wind: Wind, t) -> Aux:
     inv_horizontal = safe_divide(1.0, horizontal)
     cae, sae = vax * inv_horizontal, vaz * inv_horizontal
     cbe, sbe = horizontal * inv_airspeed, col_x[1]
-    table = params.coefficients()
-    c_l, c_d, c_c = table.columns_at(table.row_axis.cell(air.alpha), table.col_axis.cell(air.beta))
+    cells = params.alpha_axis.cell(air.alpha), params.beta_axis.cell(air.beta)
+    if schedule is None:
+        c_l, c_d, c_c = params.coefficients().columns_at(*cells)
+    else:
+        c_l, c_d, c_c = schedule.coefficients_at(state.h, air.airspeed, *cells)
     if params.body_axes:  # Table 1 as the paper reads it: C_X, C_Y, C_Z converted at alpha_eff, beta_eff (Eqs. 36-38)
         c_l, c_d, c_c = rotate_coefficients(WindToBody(sae, cae, sbe, cbe), c_l, c_d, c_c)
     qs = air.dynamic_pressure * params.wing_area
@@ -408,6 +416,12 @@ def _rates(params: Params, state: State, command: Command, aux: Aux) -> State:
     return State(*rates_[:10], phi_rate=rates_[10] if phi_rate_dot is not None else None)
 
 
+def _scalars_at(params, altitude, airspeed) -> Params:
+    """``params``, or a schedule's scalar fields at ``altitude`` (m) and ``airspeed`` (m/s) (what
+    :func:`_rates` reads: the time constants)."""
+    return params.scalars_at(altitude, airspeed) if isinstance(params, ScheduledParams) else params
+
+
 def _time(t, state: State):
     return jnp.asarray(t, jnp.result_type(state.V))
 
@@ -433,7 +447,7 @@ def rates(params: Params, state: State, command: Command, aux: Aux) -> State:
     and the command (alpha, beta, phi through their lags; the thrust, N, through the engine's
     throttle chain and power lag)."""
     check_inputs(params, state, command)
-    return _rates(params, state, command, aux)
+    return _rates(_scalars_at(params, state.h, aux.air.airspeed), state, command, aux)
 
 
 def vector_field(params: Params, state: State, command: Command, wind: Wind | None = None, t=0.0) -> tuple[State, Aux]:
@@ -458,7 +472,7 @@ def vector_field(params: Params, state: State, command: Command, wind: Wind | No
     wind = check_wind(wind)
     check_inputs(params, state, command)
     aux = _aux(params, state, command.alpha, wind, _time(t, state))
-    return _rates(params, state, command, aux), aux
+    return _rates(_scalars_at(params, state.h, aux.air.airspeed), state, command, aux), aux
 
 
 def derivatives(params: Params, state: State, command: Command, wind: Wind | None = None, t=0.0) -> State:
@@ -522,6 +536,8 @@ def _envelope_checks(params: Params, state: State, wind, t) -> dict:
     checks["alpha"] = _envelope.within(air.alpha, params.alpha_axis, TABLE_EDGE_TOLERANCE)
     checks["beta"] = _envelope.within(air.beta, params.beta_axis, TABLE_EDGE_TOLERANCE)
     checks["gamma"] = jnp.abs(state.gamma) <= MAX_GAMMA
+    if isinstance(params, ScheduledParams):
+        checks["schedule"] = params.inside(state.h, air.airspeed)
     return checks
 
 

@@ -35,6 +35,7 @@ from jaxflight._validate import check_range
 from jaxflight.air import wind_at
 from jaxflight.frames import Euler321, WindToBody, path_angles
 from jaxflight.point_mass._model import Command, Params, State, _aux, _rates
+from jaxflight.point_mass._schedule import ScheduledParams, params_at
 from jaxflight.status import Status
 from jaxflight.wind import Wind, check_wind
 
@@ -156,8 +157,8 @@ def trim(
     80 deg, |turn rate| above 0.5 rad/s, |heading| above 10 rad) raise ``ValueError``. Under
     ``jit``/``vmap`` they are not checked; the status reports a failed trim.
     """
-    if not isinstance(params, Params):
-        raise TypeError(f"params must be jaxflight.point_mass.Params, got {type(params).__name__}")
+    if not isinstance(params, (Params, ScheduledParams)):
+        raise TypeError(f"params must be jaxflight.point_mass.Params or ScheduledParams, got {type(params).__name__}")
     params.check()
     wind = check_wind(wind)
     if bank is not None and turn_rate is not None:
@@ -172,6 +173,9 @@ def trim(
         turn_rate=0.0 if turn_rate is None else turn_rate, heading=heading, sideslip=sideslip,
         bank=0.0 if bank is None else bank,
     )  # fmt: skip
+    if isinstance(params, ScheduledParams):
+        for name, axis, unit in (("altitude", params.altitude, "m"), ("airspeed", params.airspeed, "m/s")):
+            check_range(name, c[name], axis.lower, axis.upper, unit, " (the grid of the scheduled params)")
     condition = tuple(c[k] for k in ("airspeed", "altitude", "gamma", "sideslip", "bank", "heading", "turn_rate"))
     return _solve(params, condition, wind, bank_given, tol, max_iter)
 
@@ -192,8 +196,8 @@ def trim_grid(
     """Trim the point-mass model at every condition of a grid, in one call (vmapped): the grid
     and the result as :func:`jaxflight.f16.trim_grid`'s (the bank solved for each turn rate;
     ``sideslip`` held, the same for all)."""
-    if not isinstance(params, Params):
-        raise TypeError(f"params must be jaxflight.point_mass.Params, got {type(params).__name__}")
+    if not isinstance(params, (Params, ScheduledParams)):
+        raise TypeError(f"params must be jaxflight.point_mass.Params or ScheduledParams, got {type(params).__name__}")
     params.check()
     wind = check_wind(wind)
     b_axis = params.beta_axis
@@ -202,7 +206,7 @@ def trim_grid(
                             turn_rate=0.0, heading=heading, sideslip=sideslip)  # fmt: skip
 
     return solve_grid(params, MAX_TRIM_MACH, _grid_one, (c["sideslip"], c["heading"], wind), tol, max_iter,
-                      airspeed=airspeed, altitude=altitude, gamma=gamma, turn_rate=turn_rate)  # fmt: skip
+                      airspeed=airspeed, altitude=altitude, gamma=gamma, turn_rate=turn_rate, within=_grid_on_schedule)  # fmt: skip
 
 
 def _grid_one(params, args, airspeed, altitude, gamma, turn_rate, *, tol, max_iter):
@@ -214,6 +218,8 @@ def _grid_one(params, args, airspeed, altitude, gamma, turn_rate, *, tol, max_it
 @functools.partial(jax.jit, static_argnames=("bank_given", "tol", "max_iter"))
 def _solve(params, condition, wind, bank_given, tol, max_iter) -> TrimResult:
     turn_rate = condition[6]
+    on_grid = _on_schedule(params, condition[1], condition[0])
+    params = params_at(params, condition[1], condition[0])  # a schedule at the trim's altitude and airspeed
 
     def f(z):
         state, command = _air_state(params, z, condition, bank_given)
@@ -241,5 +247,15 @@ def _solve(params, condition, wind, bank_given, tol, max_iter) -> TrimResult:
     finite = jnp.all(jnp.isfinite(z)) & jnp.all(jnp.isfinite(residual)) & jnp.isfinite(speed)
     status = jnp.where(
         ~finite, Status.NONFINITE, jnp.where(~converged, Status.NOT_CONVERGED, jnp.where(within, Status.OK, Status.CONTROL_LIMIT))
-    ).astype(jnp.int32)
+    )
+    status = jnp.where(on_grid, status, Status.LEFT_ENVELOPE).astype(jnp.int32)
     return TrimResult(state=state, inputs=command, residual=residual, turn_rate=psi_dot, status=status, iterations=iterations)
+
+
+def _on_schedule(params, altitude, airspeed):
+    """Whether the trim's altitude (m) and airspeed (m/s) lie on a schedule's grid (True for plain params)."""
+    return params.inside(altitude, airspeed) if isinstance(params, ScheduledParams) else jnp.bool_(True)
+
+
+def _grid_on_schedule(params, values):
+    return _on_schedule(params, values["altitude"], values["airspeed"])

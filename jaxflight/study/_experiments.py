@@ -115,19 +115,22 @@ def check_dt(dt: float) -> float:
     return dt
 
 
-TABLES = ("calibrated", "paper")
+TABLES = ("calibrated", "paper", "scheduled")
 """The point-mass tables the study can fly: ``"calibrated"`` (the shipped
-calibration against this F-16, :func:`jaxflight.point_mass.calibrated_params`)
-or ``"paper"`` (the paper's Table 1 and time constants, fitted by its authors
-to their own rigid body)."""
+calibration against this F-16 at 3,000 m, 200 m/s, :func:`jaxflight.point_mass.calibrated_params`),
+``"paper"`` (the paper's Table 1 and time constants, fitted by its authors
+to their own rigid body) or ``"scheduled"`` (the shipped calibration followed along the flight,
+interpolated at the current altitude and airspeed: :func:`jaxflight.point_mass.calibrated_schedule`)."""
 
 
-def point_mass_params(tables: str, dtype=None) -> pm.Params:
+def point_mass_params(tables: str, dtype=None) -> pm.Params | pm.ScheduledParams:
     """The point-mass params of ``tables`` (one of :data:`TABLES`)."""
     if tables == "calibrated":
         return pm.calibrated_params(ALTITUDE, AIRSPEED, dtype)
     if tables == "paper":
         return pm.default_params(dtype)
+    if tables == "scheduled":
+        return pm.calibrated_schedule(dtype)
     raise ValueError(f"tables must be one of {', '.join(TABLES)}, got {tables!r}")
 
 
@@ -136,6 +139,8 @@ def same_program(params: pm.Params) -> pm.Params:
     ``tau_phi_rate`` 0 where it has none (the first-order bank lag, exactly): the same flight, in
     the PyTree of the shipped calibration (which has both), so flights with Table 1, with the
     calibration and with a wind-tunnel guess share their compiled programs."""
+    if isinstance(params, pm.ScheduledParams):  # a schedule's PyTree is its own
+        return params
     zero = jnp.zeros((), jnp.result_type(params.mass))
     return params.replace(cl_q=zero if params.cl_q is None else params.cl_q,
                           tau_phi_rate=zero if params.tau_phi_rate is None else params.tau_phi_rate)  # fmt: skip

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from jaxflight._atomic import make_folder
+from jaxflight import point_mass as pm
 from jaxflight.study import _experiments as ex
 from jaxflight.study import _plots
 from jaxflight.study._metrics import path_differences, step_metrics, wrap_deg
@@ -47,8 +48,15 @@ def _tau(s: ex.Setup, name: str):
     """The point-mass lag of a step (s): tau, or (tau_phi, tau_phi_rate) for a second-order bank response."""
     if name not in ("alpha", "beta", "phi"):
         return None
-    tau = float(getattr(s.pm_params, f"tau_{name}"))
-    return (tau, float(s.pm_params.tau_phi_rate)) if name == "phi" and s.pm_params.second_order_bank else tau
+    p = _trim_node(s)
+    tau = float(getattr(p, f"tau_{name}"))
+    return (tau, float(p.tau_phi_rate)) if name == "phi" and p.second_order_bank else tau
+
+
+def _trim_node(s: ex.Setup) -> pm.Params:
+    """The point-mass params at the study's condition (a schedule's there: the step responses
+    stay at it)."""
+    return pm.params_at(s.pm_params, ex.ALTITUDE, ex.AIRSPEED)
 
 
 def _finite(x):
@@ -246,13 +254,19 @@ def write_report(path: Path, metrics: dict, figures: dict[str, list[str]], setti
 
 
 def _tables_description(s: ex.Setup) -> str:
-    tau = ", ".join(f"{float(getattr(s.pm_params, f'tau_{k}')):.3g}" for k in ("alpha", "beta", "phi"))
+    p = _trim_node(s)
+    tau = ", ".join(f"{float(getattr(p, f'tau_{k}')):.3g}" for k in ("alpha", "beta", "phi"))
     if s.tables == "paper":
         return (f"the paper's Table 1 read as the paper reads it (body-axis C_X, C_Y, C_Z converted to C_L, C_D, C_C by "
                 f"Eqs. 36-38 at the current alpha_eff, beta_eff), tau = {tau} s (uncalibrated)")
-    cl_q = "" if s.pm_params.cl_q is None else f", the pitch-rate lift derivative cl_q = {float(s.pm_params.cl_q):.3g} (beyond the paper)"
-    if s.pm_params.second_order_bank:
-        cl_q += f" and a second-order bank response, tau_phi_rate = {float(s.pm_params.tau_phi_rate):.3g} s (beyond the paper)"
+    cl_q = "" if p.cl_q is None else f", the pitch-rate lift derivative cl_q = {float(p.cl_q):.3g} (beyond the paper)"
+    if p.second_order_bank:
+        cl_q += f" and a second-order bank response, tau_phi_rate = {float(p.tau_phi_rate):.3g} s (beyond the paper)"
+    if s.tables == "scheduled":
+        return (f"the shipped calibration `jaxflight/data/point_mass_calibration.json` scheduled by altitude and airspeed "
+                f"(C_L, C_D, C_C, the time constants{', cl_q' if p.cl_q is not None else ''} and tau_phi_rate interpolated "
+                f"bilinearly at the current altitude and airspeed at every RK4 stage; at 3000 m, 200 m/s tau = {tau} s{cl_q}), "
+                "fitted by `jaxflight calibrate` to rigid-body rollouts at each node; maneuvers 1-3 were not used in the fit")  # fmt: skip
     return (f"the shipped calibration at 3000 m, 200 m/s (a node of the schedule `jaxflight/data/point_mass_calibration.json`: "
             f"C_L, C_D, C_C, tau = {tau} s{cl_q} fitted by `jaxflight calibrate` to rigid-body rollouts of coordinated turns, alpha "
             "and sideslip steps and flat turns; maneuvers 1-3 were not used in the fit); `--tables paper` flies Table 1 as printed")  # fmt: skip
@@ -276,7 +290,7 @@ _LOOP_NOTE = (
     "- Maneuver 3 and the approaches close the altitude loop on each model and the lateral-position loop on the rigid "
     "body, so their differences are the loops' residual errors."
 )
-NOTES = {"paper": [*_TABLE1_NOTES, _LOOP_NOTE], "calibrated": [*_CALIBRATED_NOTES, *("  " + n for n in _TABLE1_NOTES), _LOOP_NOTE]}
+NOTES = {"paper": [*_TABLE1_NOTES, _LOOP_NOTE], "calibrated": [*_CALIBRATED_NOTES, *("  " + n for n in _TABLE1_NOTES), _LOOP_NOTE], "scheduled": [*_CALIBRATED_NOTES, *("  " + n for n in _TABLE1_NOTES), _LOOP_NOTE]}
 
 
 def reproduce(out: str | os.PathLike = "jaxflight-results", only: tuple[str, ...] | None = None, dt: float = 0.01,
@@ -292,8 +306,9 @@ def reproduce(out: str | os.PathLike = "jaxflight-results", only: tuple[str, ...
         tables: the point-mass model's tables (``jaxflight.study.TABLES``):
             ``"calibrated"`` (default; the shipped calibration against this
             F-16, as the paper calibrated its tables against its rigid body)
-            or ``"paper"`` (Table 1 as printed). With ``"calibrated"`` the
-            maneuvers are flown once more with Table 1, and ``metrics.json``
+            , ``"paper"`` (Table 1 as printed) or ``"scheduled"`` (the shipped calibration
+            interpolated at the current altitude and airspeed). With ``"calibrated"`` or
+            ``"scheduled"`` the maneuvers are flown once more with Table 1, and ``metrics.json``
             holds those distances under ``"maneuvers_paper_tables"``.
 
     Returns:
@@ -360,7 +375,8 @@ def reproduce(out: str | os.PathLike = "jaxflight-results", only: tuple[str, ...
         note("figures")
         figures: dict[str, list[str]] = {}
         dtype = "float32" if float32 else "float64"
-        pm_tables = "Table 1 as printed" if tables == "paper" else "the shipped calibration (3000 m, 200 m/s node)"
+        pm_tables = {"paper": "Table 1 as printed", "scheduled": "the shipped calibration, scheduled by altitude and airspeed"}.get(
+            tables, "the shipped calibration (3000 m, 200 m/s node)")  # fmt: skip
         calm = _plots.caption(pm_tables, dtype, dt, "none (calm air)")
         if "engine" in results:
             figures["engine"] = _plots.engine(staging, results["engine"], _plots.caption(None, dtype, dt, "none (the engine alone)"))

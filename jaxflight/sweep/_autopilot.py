@@ -31,7 +31,9 @@ relative to the trim's value; not given: the trim's value held):
 
 ``[params]``: ``mass`` (kg) for both models; ``xcg`` (fraction of the mean
 aerodynamic chord) for the rigid body (the inertia is kept); the time
-constants and table factors for the point-mass model.
+constants and table factors for the point-mass model. ``tables = "scheduled"`` (point mass only)
+flies the shipped calibration followed along the flight instead of Table 1
+(:data:`jaxflight.sweep._point_mass.TABLES`).
 """
 
 from __future__ import annotations
@@ -90,7 +92,7 @@ def parse(document: dict, loc: Locator, duration: float) -> tuple:
     ``commands = ((field, is_offset, values_SI), ...)``."""
     _point_mass.check_initial(document, loc)
     table = {k: v for k, v in document["maneuver"].items() if k != "kind"}
-    keys = {"interpolation", "time", "track_sideslip"} | set(CHANNELS)
+    keys = {"interpolation", "time", "track_sideslip"} | set(CHANNELS) | ({"tables"} if document["sweep"].get("model") == "point_mass" else set())
     keys |= {f"delta_{k}" for k, (_, _, relative) in CHANNELS.items() if relative}
     check_keys(loc, ("maneuver",), table, keys, '[maneuver] kind = "autopilot"')
     interpolation, times = _point_mass.parse_times(loc, table, duration, default="step")
@@ -121,7 +123,8 @@ def parse(document: dict, loc: Locator, duration: float) -> tuple:
                         "the heading loop sets the bank command: give heading_deg or a bank command, not both")  # fmt: skip
     if track_sideslip and "track" not in fields:
         raise loc.error(("maneuver", "track_sideslip"), "needs a track command (m, east)")
-    return interpolation, times, tuple(commands), track_sideslip
+    tables = _point_mass.tables_setting(document, loc) if document["sweep"].get("model") == "point_mass" else ()
+    return (interpolation, times, tuple(commands), track_sideslip) + tables
 
 
 def _per_step(interpolation: str, times: tuple, values: tuple, timing: Timing, dtype) -> jnp.ndarray:
@@ -131,7 +134,7 @@ def _per_step(interpolation: str, times: tuple, values: tuple, timing: Timing, d
 
 def _schedules(settings: tuple, timing: Timing, trim: dict) -> tuple[Schedule, Schedule]:
     """(per-step schedule shared by the batch, per-sample scalar offsets from the trim)."""
-    interpolation, times, commands, track_sideslip = settings
+    interpolation, times, commands, track_sideslip = settings[:4]
     dtype = as_dtype(timing)
     given = {field: (offset, values) for field, offset, values in commands}
     zeros = jnp.zeros(timing.n_steps, dtype)
@@ -202,7 +205,7 @@ def _initial(sample: Sample):
 
 def fly_point_mass_task(settings: tuple, sample: Sample, timing: Timing) -> Flight:
     """Trim the point-mass model, then fly it under the speed law and outer loops (one aircraft)."""
-    params, gains = _point_mass.sample_params(sample, timing.dtype), _gains(timing.dtype)
+    params, gains = _point_mass.sample_params(sample, timing.dtype, *settings[4:]), _gains(timing.dtype)
     airspeed, altitude, gamma, heading = _initial(sample)
     trim = pm.trim(params, airspeed, altitude, gamma=gamma, heading=heading, wind=sample.mean_wind)
     c = trim.command

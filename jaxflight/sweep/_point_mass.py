@@ -17,6 +17,9 @@ Each of alpha, beta, phi (``*_deg``, deg) and thrust (N) is given absolute
 (``delta_phi_deg``, ``delta_thrust``), or not at all (the trim's value held).
 ``time = [0.0]`` with no commands holds the trim. Commands are held over
 each RK4 step (zero-order hold), evaluated at the step's start.
+
+``tables = "scheduled"`` flies the shipped calibration followed along the flight instead of the
+paper's Table 1 (:data:`TABLES`; the ``autopilot`` task of the point mass takes it too).
 """
 
 from __future__ import annotations
@@ -66,7 +69,7 @@ def parse(document: dict, loc: Locator, duration: float) -> tuple:
     ``(interpolation, times, ((field, is_offset, values), ...))`` in SI."""
     check_initial(document, loc)
     table = {k: v for k, v in document["maneuver"].items() if k != "kind"}
-    keys = {"interpolation", "time"} | {f"{p}{c}{'_deg' if c != 'thrust' else ''}" for c in COMMANDS for p in ("", "delta_")}
+    keys = {"interpolation", "time", "tables"} | {f"{p}{c}{'_deg' if c != 'thrust' else ''}" for c in COMMANDS for p in ("", "delta_")}
     check_keys(loc, ("maneuver",), table, keys, '[maneuver] kind = "schedule"')
     interpolation, times = parse_times(loc, table, duration)
     commands = []
@@ -82,7 +85,47 @@ def parse(document: dict, loc: Locator, duration: float) -> tuple:
         if field == "thrust" and not key.startswith("delta_") and min(values) < 0:
             raise loc.error(("maneuver", key), "thrust commands must be >= 0 N")
         commands.append((field, key.startswith("delta_"), tuple(v * factor for v in values)))
-    return interpolation, tuple(times), tuple(commands)
+    return (interpolation, tuple(times), tuple(commands)) + tables_setting(document, loc)
+
+
+TABLES = ("table1", "scheduled")
+"""The tables the point-mass tasks fly, ``[maneuver] tables``: ``"table1"`` (the default: the
+paper's Table 1 as C_L, C_D, C_C converted at its nodes, ``default_params(tables="wind")``) or
+``"scheduled"`` (the shipped calibration followed along the flight,
+:func:`jaxflight.point_mass.calibrated_schedule`: interpolated at the current altitude and airspeed,
+a sample that leaves its grid ends ``left_envelope`` with limit ``schedule``). The ``*_scale``
+dispersions scale the tables (every node's), ``mass`` the mass; the ``tau_*`` dispersions are for
+Table 1 only."""
+
+
+def tables_setting(document: dict, loc: Locator) -> tuple:
+    """``[maneuver] tables`` checked: ``()`` for Table 1 (the settings, and so a sweep's identity, as
+    before the option), ``("scheduled",)`` for the schedule."""
+    value = document["maneuver"].get("tables", "table1")
+    if value not in TABLES:
+        raise loc.error(("maneuver", "tables"), f"must be one of {', '.join(map(repr, TABLES))}, got {value!r}")
+    if value == "table1":
+        return ()
+    taus = [k for k in document.get("params", {}) if k.startswith("tau_")]
+    if taus:
+        raise loc.error(("params", taus[0]), 'cannot be dispersed with tables = "scheduled" (each node has its own time '
+                        'constants): leave it out, or fly tables = "table1"')  # fmt: skip
+    hs, vs = _schedule_grid()
+    initial = document.get("initial", {})
+    for key, grid, unit in (("altitude", hs, "m"), ("airspeed", vs, "m/s")):
+        value = initial.get(key)
+        bounds = [value] if isinstance(value, (int, float)) else [value.get(k) for k in ("low", "high")] if isinstance(value, dict) else []
+        for b in bounds:
+            if isinstance(b, (int, float)) and not isinstance(b, bool) and not grid[0] <= b <= grid[-1]:
+                raise loc.error(("initial", key), f"{b:g} {unit} is outside the grid of the scheduled tables ({grid[0]:g}-{grid[-1]:g} "
+                                f'{unit}): fly tables = "table1" there')  # fmt: skip
+    return ("scheduled",)
+
+
+@functools.lru_cache(maxsize=1)
+def _schedule_grid() -> tuple[tuple[float, ...], tuple[float, ...]]:
+    schedule = _scheduled_params("float64")
+    return schedule.altitude.breakpoints, schedule.airspeed.breakpoints
 
 
 def check_initial(document: dict, loc: Locator) -> None:
@@ -134,9 +177,21 @@ def _default_params(dtype: str) -> pm.Params:
         return pm.default_params(dtype, tables="wind")  # the C_L, C_D, C_C tables cl_scale, cd_scale, cc_scale scale
 
 
-def sample_params(sample: Sample, dtype: str) -> pm.Params:
-    params = _default_params(dtype)
+@functools.lru_cache(maxsize=2)
+def _scheduled_params(dtype: str) -> pm.ScheduledParams:
+    with jax.ensure_compile_time_eval():
+        return pm.calibrated_schedule(dtype)
+
+
+def sample_params(sample: Sample, dtype: str, tables: str = "table1") -> pm.Params | pm.ScheduledParams:
+    """The params of one sample: the ``tables`` (:data:`TABLES`) with the sample's dispersions."""
     x = sample.inputs
+    if tables == "scheduled":
+        schedule = _scheduled_params(dtype)
+        nodes = {n: v * x[f"params_{n}_scale"] if f"params_{n}_scale" in x else v for n, v in schedule.nodes.items()}
+        base = schedule.base.replace(mass=x["params_mass"]) if "params_mass" in x else schedule.base
+        return schedule.replace(base=base, nodes=nodes)
+    params = _default_params(dtype)
     changes = {name: x[f"params_{name}"] for name in ("mass", *pm.TAU_NAMES) if f"params_{name}" in x}
     for table in ("cl", "cd", "cc"):
         if f"params_{table}_scale" in x:
@@ -159,10 +214,10 @@ def initial_heading(sample: Sample, airspeed, altitude, gamma):
 
 def fly(settings: tuple, sample: Sample, timing: Timing) -> Flight:
     """Trim, then fly the command schedule (one aircraft)."""
-    interpolation, times, commands = settings
+    interpolation, times, commands = settings[:3]
     dtype = as_dtype(timing)
     x = sample.inputs
-    params = sample_params(sample, timing.dtype)
+    params = sample_params(sample, timing.dtype, *settings[3:])
     airspeed, altitude, gamma = x["initial_airspeed"], x["initial_altitude"], x["initial_gamma"]
     trim = pm.trim(
         params, airspeed, altitude, gamma=gamma, bank=x.get("initial_bank"), heading=initial_heading(sample, airspeed, altitude, gamma),
