@@ -19,6 +19,7 @@ import pytest
 
 from jaxflight import Status, Wind, autopilot, envelope
 from jaxflight import point_mass as pm
+from test_sweep import AUTOPILOT
 
 
 @pytest.fixture(scope="module")
@@ -226,35 +227,17 @@ def test_step_size_checked_at_the_shortest_node(schedule):
 
 # --- sweeps -----------------------------------------------------------------------
 
-SWEEP = """[sweep]
-model = "point_mass"
-samples = 2
-chunk_size = 2
-seed = 3
-duration = 12.0
-dt = 0.01
-
-[initial]
-airspeed = 200.0
-altitude = 3000.0
-heading_deg = 0.0
-
-[wind]
-speed = { distribution = "uniform", low = 0.0, high = 10.0 }
-direction_from_deg = 90.0
-
-[maneuver]
-kind = "autopilot"
+# the closed-loop sweep of test_sweep.py, on the schedule, with a 300 m climb
+SWEEP = AUTOPILOT.replace("""kind = "autopilot"
+time = [0.0, 2.0]
+heading_deg = [0.0, 20.0]
+delta_altitude = [0.0, 0.0]""", """kind = "autopilot"
 tables = "scheduled"
 interpolation = "linear"
 time = [0.0, 2.0, 12.0]
 heading_deg = [0.0, 20.0, 20.0]
-delta_altitude = [0.0, 0.0, 300.0]
-
-[output]
-sample_interval = 0.1
-trajectory_interval = 1.0
-"""
+delta_altitude = [0.0, 0.0, 300.0]""")
+assert SWEEP != AUTOPILOT
 
 
 @pytest.mark.parametrize(
