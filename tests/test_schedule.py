@@ -301,3 +301,19 @@ def test_scheduled_sweep_flies_what_fly_point_mass_flies(tmp_path):
         for name in ("x", "y", "h", "psi", "V"):
             np.testing.assert_allclose(res[f"final_{name}"][k], getattr(direct.path, name)[-1], rtol=1e-9, atol=1e-6)
     assert np.all(res["final_h"] > 3150.0)
+
+
+def test_float32_schedule_follows_float64():
+    """A 30-deg banked climb through 3,000-3,480 m, 60 s, in float32 and float64 from the same
+    trim: the positions agree to 0.3 m (0.084 m measured on 2026-12-20)."""
+    t64 = pm.trim(pm.calibrated_schedule(jnp.float64), 200.0, 3000.0, bank=math.radians(30.0), gamma=0.05)
+    runs = {}
+    for dtype in (jnp.float64, jnp.float32):
+        cast = lambda tree: jax.tree.map(lambda a: jnp.asarray(a, dtype), tree)  # noqa: E731
+        traj = pm.simulate(pm.calibrated_schedule(dtype), cast(t64.state), cast(t64.command), duration=60.0, save_every=100)
+        assert int(traj.status) == Status.OK
+        runs[dtype] = np.stack([np.asarray(getattr(traj.state, k), float) for k in ("x", "y", "h")])
+    assert runs[jnp.float32].dtype == np.float64  # compared in float64
+    gap = np.linalg.norm(runs[jnp.float64] - runs[jnp.float32], axis=0).max()
+    assert gap < 0.3
+    assert runs[jnp.float64][2, -1] > 3400.0
