@@ -81,7 +81,7 @@ def _spline_matrix(breakpoints: tuple[float, ...]) -> np.ndarray:
     return natural_spline_matrix(np.asarray(breakpoints))
 
 
-def _lerp(lo: jnp.ndarray, hi: jnp.ndarray, f: jnp.ndarray) -> jnp.ndarray:
+def lerp(lo: jnp.ndarray, hi: jnp.ndarray, f: jnp.ndarray) -> jnp.ndarray:
     """``(1 - f) lo + f hi``: the one interpolation formula of every lookup."""
     return (1.0 - f) * lo + f * hi
 
@@ -194,7 +194,7 @@ class Table1D:
         """Value at a precomputed :class:`Cell` of this table's axis."""
         v = self.values
         f = c.offset.reshape(c.offset.shape + (1,) * (v.ndim - 1))
-        return _lerp(v[c.index], v[c.index + 1], f)
+        return lerp(v[c.index], v[c.index + 1], f)
 
     def columns_at(self, c: Cell) -> tuple[jnp.ndarray, ...]:
         """The trailing columns of :meth:`at`, one array each.
@@ -204,7 +204,7 @@ class Table1D:
         undo (one pad per column, each a separate kernel at small batch).
         """
         lo, hi = self.values[c.index], self.values[c.index + 1]
-        return tuple(_lerp(lo[..., k], hi[..., k], c.offset) for k in range(lo.shape[-1]))
+        return tuple(lerp(lo[..., k], hi[..., k], c.offset) for k in range(lo.shape[-1]))
 
 
 @pytree_dataclass
@@ -250,7 +250,7 @@ class Table2D:
         i, j = ca.index, cb.index
         trailing = (1,) * (v.ndim - 2)
         fa, fb = ca.offset.reshape(ca.offset.shape + trailing), cb.offset.reshape(cb.offset.shape + trailing)
-        return _lerp(_lerp(v[i, j], v[i, j + 1], fb), _lerp(v[i + 1, j], v[i + 1, j + 1], fb), fa)
+        return lerp(lerp(v[i, j], v[i, j + 1], fb), lerp(v[i + 1, j], v[i + 1, j + 1], fb), fa)
 
     def columns_at(self, ca: Cell, cb: Cell) -> tuple[jnp.ndarray, ...]:
         """The tables of a :func:`stack` at precomputed cells, one array each.
@@ -267,7 +267,7 @@ class Table2D:
         c00, c01, c10, c11 = v[i, j], v[i, j + 1], v[i + 1, j], v[i + 1, j + 1]
         fa, fb = ca.offset, cb.offset
         return tuple(
-            _lerp(_lerp(c00[..., k], c01[..., k], fb), _lerp(c10[..., k], c11[..., k], fb), fa) for k in range(c00.shape[-1])
+            lerp(lerp(c00[..., k], c01[..., k], fb), lerp(c10[..., k], c11[..., k], fb), fa) for k in range(c00.shape[-1])
         )
 
 

@@ -15,14 +15,13 @@ It is never extrapolated: the values are those of the nearest edge outside the g
 
 from __future__ import annotations
 
-import math
-
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
 from jaxflight._pytree import pytree_dataclass
-from jaxflight._tables import Axis
+from jaxflight import envelope as _envelope
+from jaxflight._tables import Axis, lerp
 from jaxflight._validate import concrete
 from jaxflight.point_mass._params import MAX_CL_Q, Params
 
@@ -48,7 +47,7 @@ class ScheduledParams:
         nodes: for each name of :data:`SCHEDULED` that ``base`` has, the values at every node,
             shape ``(altitudes, airspeeds) + the field's shape`` (tables dimensionless, time
             constants s, cl_q dimensionless).
-        altitude: the grid's altitudes (m), an :class:`~jaxflight.tables.Axis` of at least 2.
+        altitude: the grid's altitudes (m), a table ``Axis`` (``jaxflight._tables``) of at least 2.
         airspeed: the grid's true airspeeds (m/s), an Axis of at least 2.
     """
 
@@ -91,7 +90,7 @@ class ScheduledParams:
             extra = (1,) * (a.ndim - 2)
             wh, wv = jnp.reshape(fh, extra), jnp.reshape(fv, extra)
             c = lax.dynamic_slice(a, (i, j) + (jnp.int32(0),) * (a.ndim - 2), (2, 2) + a.shape[2:])
-            return (1.0 - wh) * ((1.0 - wv) * c[0, 0] + wv * c[0, 1]) + wh * ((1.0 - wv) * c[1, 0] + wv * c[1, 1])
+            return lerp(lerp(c[0, 0], c[0, 1], wv), lerp(c[1, 0], c[1, 1], wv), wh)
 
         changes = {}
         for name, values in nodes.items():
@@ -117,24 +116,17 @@ class ScheduledParams:
         stacked = jnp.stack([self.nodes[n] for n in self.base.table_names], axis=-1)
         zero = jnp.int32(0)
         c = lax.dynamic_slice(stacked, (i, j, ka.astype(jnp.int32), kb.astype(jnp.int32), zero), (2, 2, 2, 2, 3))
-        c = (1.0 - fh) * c[0] + fh * c[1]  # altitude
-        c = (1.0 - fv) * c[0] + fv * c[1]  # airspeed
-        c = (1.0 - fb) * c[:, 0] + fb * c[:, 1]  # beta_eff
-        c = (1.0 - fa) * c[0] + fa * c[1]  # alpha_eff
+        c = lerp(c[0], c[1], fh)  # altitude
+        c = lerp(c[0], c[1], fv)  # airspeed
+        c = lerp(c[:, 0], c[:, 1], fb)  # beta_eff
+        c = lerp(c[0], c[1], fa)  # alpha_eff
         return c[0], c[1], c[2]
 
     def inside(self, altitude, airspeed) -> jnp.ndarray:
         """Whether ``altitude`` (m) and ``airspeed`` (m/s) lie on the grid (its edges included, give or
         take :data:`SCHEDULE_TOLERANCE` of each span)."""
-        ok = True
-        for axis, x in ((self.altitude, altitude), (self.airspeed, airspeed)):
-            slack = SCHEDULE_TOLERANCE * (axis.upper - axis.lower)
-            ok = ok & (x >= axis.lower - slack) & (x <= axis.upper + slack)
-        return ok
-
-    def node(self, i: int, j: int) -> Params:
-        """The params of node (altitude index ``i``, airspeed index ``j``)."""
-        return self.at(self.altitude.breakpoints[i], self.airspeed.breakpoints[j])
+        slack = lambda axis: SCHEDULE_TOLERANCE * (axis.upper - axis.lower)  # noqa: E731
+        return _envelope.within(altitude, self.altitude, slack(self.altitude)) & _envelope.within(airspeed, self.airspeed, slack(self.airspeed))
 
     def check(self) -> "ScheduledParams":
         """Check the shared params (:meth:`Params.check`), the nodes' fields and shapes, and that
@@ -186,12 +178,6 @@ def params_at(params, altitude, airspeed) -> Params:
     return params.at(altitude, airspeed) if isinstance(params, ScheduledParams) else params
 
 
-def base_params(params) -> Params:
-    """The :class:`Params` whose shared fields (and structure) ``params`` has: itself, or a
-    schedule's ``base``."""
-    return params.base if isinstance(params, ScheduledParams) else params
-
-
 def schedule_of(nodes: dict, altitudes, airspeeds) -> ScheduledParams:
     """A :class:`ScheduledParams` from ``{(i, j): Params}``, one per node of the grid
     ``altitudes`` (m) x ``airspeeds`` (m/s) (each increasing, at least 2 values). The nodes must
@@ -215,6 +201,4 @@ def schedule_of(nodes: dict, altitudes, airspeeds) -> ScheduledParams:
         n: jnp.stack([jnp.stack([jnp.asarray(_field_values(nodes[i, j], n)) for j in range(len(vs))]) for i in range(len(hs))])
         for n in names
     }
-    if any(not math.isfinite(x) for x in hs + vs):
-        raise ValueError("a schedule's altitudes and airspeeds must be finite")
     return ScheduledParams(base=base, nodes=stacked, altitude=Axis(hs, "altitude"), airspeed=Axis(vs, "airspeed")).check()

@@ -32,7 +32,7 @@ import jax.numpy as jnp
 
 from jaxflight import point_mass as pm
 from jaxflight._numerics import safe_arcsin
-from jaxflight.sweep._config import Field, Locator, check_keys
+from jaxflight.sweep._config import Field, Locator, check_keys, parse_value
 from jaxflight.sweep._tasks import Flight, Sample, Timing, as_dtype, envelope_of, register_task
 
 COMMANDS = {"alpha": math.pi / 180.0, "beta": math.pi / 180.0, "phi": math.pi / 180.0, "thrust": 1.0}
@@ -113,10 +113,10 @@ def tables_setting(document: dict, loc: Locator) -> tuple:
     hs, vs = _schedule_grid()
     initial = document.get("initial", {})
     for key, grid, unit in (("altitude", hs, "m"), ("airspeed", vs, "m/s")):
-        value = initial.get(key)
-        bounds = [value] if isinstance(value, (int, float)) else [value.get(k) for k in ("low", "high")] if isinstance(value, dict) else []
-        for b in bounds:
-            if isinstance(b, (int, float)) and not isinstance(b, bool) and not grid[0] <= b <= grid[-1]:
+        if key not in initial:
+            continue  # [initial] says it is required
+        for b in parse_value(loc, ("initial", key), initial[key], INITIAL[key]).bounds:
+            if math.isfinite(b) and not grid[0] <= b <= grid[-1]:  # a normal's tails: per-sample statuses
                 raise loc.error(("initial", key), f"{b:g} {unit} is outside the grid of the scheduled tables ({grid[0]:g}-{grid[-1]:g} "
                                 f'{unit}): fly tables = "table1" there')  # fmt: skip
     return ("scheduled",)
