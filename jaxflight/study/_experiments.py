@@ -1,7 +1,9 @@
 """The paper's experiments (Secs. III-IV, Figs. 2-33), flown by both models.
 
-All at h = 3000 m and V = 200 m/s, the condition of the paper's Table 1.
-Each model starts from its own trim (straight and level flight; they differ
+At h = 3000 m and V = 200 m/s, the condition of the paper's Table 1, unless
+:func:`setup` is given another (the fidelity map, :mod:`jaxflight.study._fidelity`,
+flies the maneuvers over the envelope: :func:`scaled_alpha` says how their
+commands follow the condition). Each model starts from its own trim (straight and level flight; they differ
 slightly: the rigid body needs alpha = 1.36 deg, the point-mass model with
 Table 1 1.52 deg and 0.96 deg of bank against Table 1's side force at
 beta = 0). The paper does not give the command histories of maneuvers 1 and
@@ -67,10 +69,25 @@ class Setup:
     dtype: object
     dt: float
     tables: str = "calibrated"
+    altitude: float = ALTITUDE
+    """m: the condition both models trim at and the maneuvers start from."""
+    airspeed: float = AIRSPEED
+    """m/s."""
+    paper_alpha: float | None = None
+    """rad: the rigid body's level-trim alpha at the paper's condition, the reference of
+    :func:`scaled_alpha` (None: the condition is the paper's, and this is :attr:`rb_alpha`)."""
 
     @property
     def rb_alpha(self) -> float:
         return float(f16.air_data(self.rb_params, self.rb_trim.state).alpha)
+
+    @property
+    def dynamic_pressure(self) -> float:
+        """Pa, at the condition (the rigid body's atmosphere)."""
+        from jaxflight import atmosphere
+
+        rho = float(atmosphere.evaluate(self.rb_params.atmosphere, jnp.asarray(self.altitude, jnp.float64)).density)
+        return 0.5 * rho * self.airspeed**2
 
     @property
     def rb_thrust(self) -> float:
@@ -123,10 +140,11 @@ to their own rigid body) or ``"scheduled"`` (the shipped calibration followed al
 interpolated at the current altitude and airspeed: :func:`jaxflight.point_mass.calibrated_schedule`)."""
 
 
-def point_mass_params(tables: str, dtype=None) -> pm.Params | pm.ScheduledParams:
-    """The point-mass params of ``tables`` (one of :data:`TABLES`)."""
+def point_mass_params(tables: str, dtype=None, *, altitude: float = ALTITUDE, airspeed: float = AIRSPEED) -> pm.Params | pm.ScheduledParams:
+    """The point-mass params of ``tables`` (one of :data:`TABLES`); ``"calibrated"`` is read
+    at ``altitude`` (m) and ``airspeed`` (m/s), by default the paper's condition."""
     if tables == "calibrated":
-        return pm.calibrated_params(ALTITUDE, AIRSPEED, dtype)
+        return pm.calibrated_params(altitude, airspeed, dtype)
     if tables == "paper":
         return pm.default_params(dtype)
     if tables == "scheduled":
@@ -146,20 +164,48 @@ def same_program(params: pm.Params) -> pm.Params:
                           tau_phi_rate=zero if params.tau_phi_rate is None else params.tau_phi_rate)  # fmt: skip
 
 
-def setup(dt: float = 0.01, float32: bool = False, gains: Gains | None = None, tables: str = "calibrated") -> Setup:
-    """Both models trimmed at 3000 m, 200 m/s (trims in float64, then cast)."""
+def setup(dt: float = 0.01, float32: bool = False, gains: Gains | None = None, tables: str = "calibrated",
+          altitude: float = ALTITUDE, airspeed: float = AIRSPEED, params: pm.Params | pm.ScheduledParams | None = None) -> Setup:  # fmt: skip
+    """Both models trimmed at ``altitude`` (m) and ``airspeed`` (m/s), by default the paper's
+    3000 m, 200 m/s (trims in float64, then cast). ``tables="calibrated"`` away from the paper's
+    condition: the shipped calibration read at the condition (:func:`jaxflight.point_mass.calibrated_params`),
+    fixed for the flight. ``params``: point-mass params of one's own instead of ``tables`` (its
+    name is then only a label)."""
     from jaxflight.autopilot import default_gains
 
     dt = check_dt(dt)
-    rb_params64, pm_params64 = f16.default_params(), same_program(point_mass_params(tables))
-    rb_trim, pm_trim = f16.trim(rb_params64, AIRSPEED, ALTITUDE), pm.trim(pm_params64, AIRSPEED, ALTITUDE)
+    altitude, airspeed = float(altitude), float(airspeed)
+    rb_params64 = f16.default_params()
+    def pick(dtype):
+        if params is None:
+            return point_mass_params(tables, dtype, altitude=altitude, airspeed=airspeed)
+        return _cast(params, dtype)
+
+    pm_params64 = same_program(pick(jnp.float64))
+    rb_trim = f16.trim(rb_params64, airspeed, altitude)
+    pm_trim = pm.trim(pm_params64, airspeed, altitude)
+    if int(pm_trim.status) != 0 or int(rb_trim.status) != 0:
+        from jaxflight.status import describe
+
+        bad = "point-mass model" if int(pm_trim.status) != 0 else "rigid body"
+        raise ValueError(f"the {bad} does not trim at {altitude:g} m, {airspeed:g} m/s: "
+                         f"{describe(pm_trim.status if bad != 'rigid body' else rb_trim.status)}")  # fmt: skip
+    paper_alpha = None
+    if (altitude, airspeed) != (ALTITUDE, AIRSPEED):
+        paper_alpha = float(f16.air_data(rb_params64, f16.trim(rb_params64, AIRSPEED, ALTITUDE).state).alpha)
     dtype = jnp.float32 if float32 else jnp.float64
-    cast = lambda tree: jax.tree.map(lambda a: jnp.asarray(a, dtype) if jnp.issubdtype(jnp.result_type(a), jnp.floating) else a, tree)  # noqa: E731
+    cast = lambda tree: _cast(tree, dtype)  # noqa: E731
     gains = default_gains() if gains is None else gains
     return Setup(
-        rb_params=f16.default_params(dtype), pm_params=same_program(point_mass_params(tables, dtype)), gains=gains.astype(dtype),
+        rb_params=f16.default_params(dtype), pm_params=same_program(pick(dtype)), gains=gains.astype(dtype),
         rb_trim=cast(rb_trim), pm_trim=cast(pm_trim), dtype=dtype, dt=dt, tables=tables,
+        altitude=altitude, airspeed=airspeed, paper_alpha=paper_alpha,
     )  # fmt: skip
+
+
+def _cast(tree, dtype):
+    """``tree`` with its floating-point arrays in ``dtype``."""
+    return jax.tree.map(lambda a: jnp.asarray(a, dtype) if jnp.issubdtype(jnp.result_type(a), jnp.floating) else a, tree)
 
 
 def _stack(items):
@@ -168,7 +214,7 @@ def _stack(items):
 
 def _float64(tree):
     """``tree`` with its floating-point arrays in float64 (trims and linearisations run in float64)."""
-    return jax.tree.map(lambda a: jnp.asarray(a, jnp.float64) if jnp.issubdtype(jnp.result_type(a), jnp.floating) else a, tree)
+    return _cast(tree, jnp.float64)
 
 
 def _numpy(tree):
@@ -185,7 +231,7 @@ def run_engine(s: Setup) -> dict:
     n = round(15.0 / s.dt)
     t = np.arange(n + 1) * s.dt
     throttle = np.where(t[:-1] >= STEP_TIME - 1e-9, 1.0, float(s.rb_trim.controls.throttle))
-    mach = AIRSPEED / float(atmosphere.evaluate(s.rb_params.atmosphere, jnp.asarray(ALTITUDE, s.dtype)).speed_of_sound)
+    mach = s.airspeed / float(atmosphere.evaluate(s.rb_params.atmosphere, jnp.asarray(s.altitude, s.dtype)).speed_of_sound)
 
     def field(_t, power, u):
         return engine.power_rate(power, engine.commanded_power(u))
@@ -195,7 +241,7 @@ def run_engine(s: Setup) -> dict:
     )
     power = np.asarray(traj.state)
     command = np.asarray(engine.commanded_power(jnp.asarray(np.append(throttle, throttle[-1]), s.dtype)))
-    thrust = np.asarray(engine.thrust(s.rb_params.engine, jnp.asarray(power, s.dtype), jnp.asarray(ALTITUDE, s.dtype), jnp.asarray(mach, s.dtype)))
+    thrust = np.asarray(engine.thrust(s.rb_params.engine, jnp.asarray(power, s.dtype), jnp.asarray(s.altitude, s.dtype), jnp.asarray(mach, s.dtype)))
     return {"time": t, "throttle": np.append(throttle, throttle[-1]), "power_command": command, "power": power,
             "thrust": thrust, "mach": mach}  # fmt: skip
 
@@ -205,10 +251,10 @@ def run_engine(s: Setup) -> dict:
 
 def _step_channels(s: Setup, name: str, model: str) -> dict:
     if model == "rigid_body":
-        base = dict(alpha=s.rb_alpha, beta=0.0, phi=0.0, speed=AIRSPEED, thrust=s.rb_thrust)
+        base = dict(alpha=s.rb_alpha, beta=0.0, phi=0.0, speed=s.airspeed, thrust=s.rb_thrust)
     else:
         c = s.pm_trim.command
-        base = dict(alpha=float(c.alpha), beta=0.0, phi=float(c.phi), speed=AIRSPEED, thrust=float(c.thrust))
+        base = dict(alpha=float(c.alpha), beta=0.0, phi=float(c.phi), speed=s.airspeed, thrust=float(c.thrust))
     ch = dict(base)
     ch[name] = [(0.0, base[name]), (STEP_TIME, STEP_TARGETS[name])]
     if name == "thrust":
@@ -256,10 +302,24 @@ def crab_sideslip(airspeed: float, crosswind_east: float) -> tuple[float, float,
     return -heading, heading, ground
 
 
+def scaled_alpha(s: Setup, alpha: float) -> float:
+    """The angle-of-attack command (rad) at the setup's condition that asks for the load-factor
+    change that ``alpha`` (rad) asks for at the paper's condition: the rigid body's level-trim
+    alpha at the condition plus the paper's offset from its own trim alpha, scaled by the
+    dynamic pressures (paper's over the condition's), so that the lift change, and so the load
+    factor change, is the same where the lift curve is straight. ``alpha`` itself at the
+    paper's condition."""
+    if s.paper_alpha is None:
+        return alpha
+    paper = dataclasses.replace(s, altitude=ALTITUDE, airspeed=AIRSPEED)
+    return s.rb_alpha + (alpha - s.paper_alpha) * paper.dynamic_pressure / s.dynamic_pressure
+
+
 def _maneuver_inputs(s: Setup, name: str, commands: dict | None = None):
     """(pm schedule channels, pm initial, pm autopilot, rb initial, rb autopilot, wind vector, rb track hold);
     a name in ``commands`` is flown as maneuvers 1 and 2 are (from level trim, calm, no outer loops)
-    with those schedule channels (rad, s)."""
+    with those schedule channels (rad, s). Away from the paper's condition the alpha commands of
+    maneuvers 1 and 2 are :func:`scaled_alpha`; bank, sideslip and heading commands are the paper's."""
     n = round(MANEUVER_DURATION / s.dt)
     t = np.arange(n) * s.dt
     gains = s.gains
@@ -269,15 +329,15 @@ def _maneuver_inputs(s: Setup, name: str, commands: dict | None = None):
     wind = (0.0, 0.0, 0.0)
     track_hold = 0.0
     if commands is not None and name in commands:
-        ch = dict(speed=AIRSPEED, **commands[name])
+        ch = dict(speed=s.airspeed, **commands[name])
     elif name == "maneuver_1":
-        ch = dict(alpha=_deg(2.5), beta=0.0, speed=AIRSPEED,
+        ch = dict(alpha=scaled_alpha(s, _deg(2.5)), beta=0.0, speed=s.airspeed,
                   phi=[(0.0, 0.0), (2.0, _deg(-45)), (22.0, _deg(45)), (42.0, _deg(-45))])  # fmt: skip
     elif name == "maneuver_2":
-        ch = dict(alpha=_deg(1.25), phi=0.0, speed=AIRSPEED,
+        ch = dict(alpha=scaled_alpha(s, _deg(1.25)), phi=0.0, speed=s.airspeed,
                   beta=[(0.0, 0.0), (5.0, _deg(-5)), (25.0, _deg(5)), (45.0, 0.0)])  # fmt: skip
     elif name == "maneuver_3":
-        ch = dict(alpha=0.0, beta=0.0, speed=AIRSPEED, altitude=ALTITUDE, altitude_hold=1.0, heading_hold=1.0,
+        ch = dict(alpha=0.0, beta=0.0, speed=s.airspeed, altitude=s.altitude, altitude_hold=1.0, heading_hold=1.0,
                   heading=[(0.0, 0.0), (5.0, _deg(30)), (40.0, 0.0)])  # fmt: skip
         # "the initial value of alpha in both models is 0" (paper, Fig. 26): level flight at alpha = 0
         pm_x = pm_x.replace(alpha=jnp.zeros_like(pm_x.alpha), phi=jnp.zeros_like(pm_x.phi))
@@ -285,17 +345,17 @@ def _maneuver_inputs(s: Setup, name: str, commands: dict | None = None):
         rb_x = rb_x.replace(u=speed, w=jnp.zeros_like(speed), theta=jnp.zeros_like(speed))
         track_hold = 1.0
     elif name in ("crab", "wing_low"):
-        beta_crab, heading, ground = crab_sideslip(AIRSPEED, -CROSSWIND)
+        beta_crab, heading, ground = crab_sideslip(s.airspeed, -CROSSWIND)
         wind = (0.0, -CROSSWIND, 0.0)
         descent = np.where(t >= APPROACH_START, (t - APPROACH_START) * ground * math.tan(_deg(GLIDE_SLOPE_DEG)), 0.0)
         beta = beta_crab if name == "crab" else [(0.0, beta_crab), (APPROACH_START, 0.0)]
-        ch = dict(alpha=0.0, beta=beta, speed=ground, altitude=ALTITUDE - descent, altitude_hold=1.0, heading_hold=1.0,
+        ch = dict(alpha=0.0, beta=beta, speed=ground, altitude=s.altitude - descent, altitude_hold=1.0, heading_hold=1.0,
                   heading=0.0, track=0.0, track_steer=1.0)  # fmt: skip
         # the setup's own params (calibrate.validate flies params of its own)
-        pm_x = pm.trim(_float64(s.pm_params), AIRSPEED, ALTITUDE, heading=heading, wind=Wind.constant(*wind)).state
+        pm_x = pm.trim(_float64(s.pm_params), s.airspeed, s.altitude, heading=heading, wind=Wind.constant(*wind)).state
         pm_x = jax.tree.map(lambda a: jnp.asarray(a, s.dtype), pm_x)
         rb_x = jax.tree.map(lambda a: jnp.asarray(a, s.dtype),
-                            f16.trim(f16.default_params(), AIRSPEED, ALTITUDE, heading=heading, wind=Wind.constant(*wind)).state)  # fmt: skip
+                            f16.trim(f16.default_params(), s.airspeed, s.altitude, heading=heading, wind=Wind.constant(*wind)).state)  # fmt: skip
         # the altitude loop's integrator starts at each model's trim alpha
         pm_ap = pm_ap.replace(altitude_int=jnp.asarray(float(s.pm_trim.command.alpha) / float(gains.k_h_i), s.dtype),
                               heading_int=jnp.asarray(float(s.pm_trim.command.phi) / float(gains.k_psi_i), s.dtype))  # fmt: skip
