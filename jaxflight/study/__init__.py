@@ -8,7 +8,7 @@
 from jaxflight import _lazy
 
 __all__ = ["AIRSPEED", "ALTITUDE", "EXPERIMENTS", "MANEUVERS", "STEPS", "Setup", "check_dt", "compute_metrics",
-           "crab_sideslip", "path_differences", "reproduce", "rk4_stable", "run", "run_maneuvers", "same_program",
+           "crab_sideslip", "fidelity_map", "fidelity_summary_lines", "path_differences", "reproduce", "rk4_stable", "run", "run_maneuvers", "same_program",
            "setup", "stability_limit", "step_metrics"]  # fmt: skip
 
 # imported when first used, so that ``jaxflight reproduce --help`` lists the experiments without importing JAX
@@ -18,6 +18,7 @@ __getattr__, __dir__ = _lazy.attach(
         "jaxflight.study._catalogue": ("EXPERIMENTS", "MANEUVERS", "STEPS"),
         "jaxflight.study._experiments": ("AIRSPEED", "ALTITUDE", "Setup", "check_dt", "crab_sideslip", "rk4_stable", "run",
                                          "run_maneuvers", "same_program", "setup", "stability_limit"),
+        "jaxflight.study._fidelity": ("fidelity_map", "fidelity_summary_lines"),
         "jaxflight.study._metrics": ("path_differences", "step_metrics"),
         "jaxflight.study._reproduce": ("compute_metrics", "reproduce"),
     },

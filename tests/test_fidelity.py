@@ -1,0 +1,163 @@
+"""The fidelity map (``jaxflight.study.fidelity_map``, ``jaxflight fidelity``).
+
+The references: the approaches' start computed here from the glide slope, the crosswind and the
+flight's length; the dynamic pressures from the 1976 standard atmosphere's published densities;
+grid excursions and summaries of hand-made histories and records counted here; and, end to end,
+the map's flights at the paper's condition against the comparison study's own run of the same
+maneuvers (the study flies them through another entry point, ``study.run``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import types
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxflight import cli
+from jaxflight import point_mass as pm
+from jaxflight.study import _experiments as ex
+from jaxflight.study import _fidelity as fm
+
+GRID = ((1000.0, 3000.0, 5000.0, 7000.0, 9000.0), (150.0, 200.0, 250.0))
+
+
+def test_conditions_of_the_shipped_grid():
+    cs = fm.conditions(*GRID)
+    kinds = [c.kind for c in cs]
+    assert kinds.count("node") == 15 and kinds.count("off_node") == 8 and kinds.count("approach") == 5
+    nodes = {(c.altitude, c.airspeed) for c in cs if c.kind == "node"}
+    assert (1000.0, 150.0) in nodes and (9000.0, 250.0) in nodes
+    assert {(c.altitude, c.airspeed) for c in cs if c.kind == "off_node"} == {
+        (h, v) for h in (2000.0, 4000.0, 6000.0, 8000.0) for v in (175.0, 225.0)}  # fmt: skip
+    assert len({c.name for c in cs}) == len(cs)
+    for c in cs:
+        assert c.maneuvers == (("crab", "wing_low") if c.kind == "approach" else ("maneuver_1", "maneuver_2", "maneuver_3"))
+
+
+@pytest.mark.parametrize("airspeed", [150.0, 175.0, 250.0])
+def test_approaches_end_above_the_floor(airspeed):
+    start = fm.approach_start(airspeed, 1000.0)
+    # 60 s of descent (65 s flights, the descent from 5 s) at the ground speed in a 10 m/s crosswind on 3 deg
+    descent = 60.0 * math.sqrt(airspeed**2 - 100.0) * math.tan(math.radians(3.0))
+    assert start - descent == pytest.approx(1000.0 + 100.0, abs=1e-9)
+    approach = [c for c in fm.conditions(*GRID) if c.kind == "approach" and c.airspeed == airspeed]
+    assert approach and approach[0].altitude == pytest.approx(start, abs=0.05)
+
+
+def test_a_grid_of_one_row_refused():
+    with pytest.raises(ValueError, match="at least 2 altitudes and 2 airspeeds"):
+        fm.conditions([3000.0], [150.0, 200.0])
+
+
+def test_grid_excursion_counted():
+    h = np.array([1000.0, 990.0, 985.0, 1000.0, 2000.0])  # 2 samples below the floor, by up to 15 m
+    v = np.array([151.0, 151.0, 149.0, 200.0, 252.0])  # 1 below (also low), 1 above by 2 m/s
+    out = fm.grid_excursion(types.SimpleNamespace(h=h, airspeed=v), 0.5, GRID[0], GRID[1])
+    assert out["time_outside_grid_s"] == pytest.approx(3 * 0.5)
+    assert out["beyond_grid_altitude_m"] == pytest.approx(15.0)
+    assert out["beyond_grid_airspeed_m_s"] == pytest.approx(2.0)
+    inside = fm.grid_excursion(types.SimpleNamespace(h=h[[0, 3]], airspeed=v[[0, 3]]), 0.5, GRID[0], GRID[1])
+    assert inside == {"time_outside_grid_s": 0.0, "beyond_grid_altitude_m": 0.0, "beyond_grid_airspeed_m_s": 0.0}
+
+
+def _record(name, horizontal, vertical=1.0, h=3000.0, v=200.0, outside=0.0):
+    return {"maneuver": name, "altitude_m": h, "airspeed_m_s": v, "max_horizontal_distance_m": horizontal,
+            "max_vertical_distance_m": vertical, "time_outside_grid_s": outside}  # fmt: skip
+
+
+def test_summary_against_the_paper():
+    records = [_record("maneuver_1", x, h=1000.0 * k) for k, x in enumerate([10.0, 20.0, 60.0, 101.0], 1)]
+    records += [_record("maneuver_3", x, outside=o) for x, o in [(5.0, 0.0), (14.0, 2.0), (16.0, 0.0)]]
+    s = fm.summarize(records)
+    m1, m3 = s["maneuver_1"], s["maneuver_3"]
+    assert m1["max_horizontal_distance_m"] == 101.0 and m1["median_horizontal_distance_m"] == pytest.approx(40.0)
+    assert m1["worst_condition"] == {"altitude_m": 4000.0, "airspeed_m_s": 200.0}
+    assert m1["flights_below_paper"] == 3 and not m1["all_below_paper"] and m1["median_below_half_paper"]
+    assert m3["all_below_paper"] and m3["median_below_half_paper"] and m3["flights_left_grid"] == 1  # 14 < 15
+    assert "maneuver_2" not in s and "crab" not in s
+    lines = fm.fidelity_summary_lines({"summary": s})
+    assert len(lines) == 2 and "3 of 4" in lines[0]
+
+
+def test_scaled_alpha_asks_for_the_same_lift_change():
+    """At the paper's condition the paper's alpha; elsewhere the trim alpha plus the offset times
+    the dynamic pressures' ratio, with the densities of the rigid body's atmosphere (Stevens &
+    Lewis's: rho = 2.377e-3 (1 - 0.703e-5 h_ft)^4.14 slug/ft^3) computed here."""
+    paper = ex.Setup(rb_params=None, pm_params=None, gains=None, rb_trim=None, pm_trim=None, dtype=jnp.float64, dt=0.01)
+    assert ex.scaled_alpha(paper, 0.04) == 0.04
+    from jaxflight import f16
+
+    rb = f16.default_params()
+
+    class At(ex.Setup):
+        rb_alpha = 0.1
+
+    s = At(rb_params=rb, pm_params=None, gains=None, rb_trim=None, pm_trim=None, dtype=jnp.float64, dt=0.01,
+           altitude=9000.0, airspeed=150.0, paper_alpha=0.03)  # fmt: skip
+    rho = lambda h: 2.377e-3 * (1.0 - 0.703e-5 * h / 0.3048) ** 4.14 * 515.3788  # noqa: E731  kg/m^3
+    q_ratio = (rho(3000.0) * 200.0**2) / (rho(9000.0) * 150.0**2)
+    assert ex.scaled_alpha(s, 0.045) == pytest.approx(0.1 + 0.015 * q_ratio, rel=1e-6)
+
+
+def test_a_folder_of_another_map_refused(tmp_path):
+    folder = tmp_path / "conditions"
+    folder.mkdir()
+    first = fm.conditions(*GRID)[0]
+    (folder / f"{first.name}.json").write_text(json.dumps({"key": "0123456789abcdef", "records": []}))
+    with pytest.raises(ValueError, match="holds a fidelity map of other params"):
+        fm.fidelity_map(tmp_path, progress=lambda *a: pytest.fail("nothing may be flown"))
+
+
+def test_cli_refusals(tmp_path, capsys):
+    assert cli.main(["fidelity", str(tmp_path / "missing.json"), "--out", str(tmp_path / "m"), "--quiet"]) == 2
+    assert "is not a file" in capsys.readouterr().err
+    record = pm.condition_record(pm.calibrated_params(3000.0, 200.0), 3000.0, 200.0, {"source": "test"})
+    one = pm.save_calibration(tmp_path / "one.json", [record])
+    assert cli.main(["fidelity", str(one), "--out", str(tmp_path / "m"), "--quiet"]) == 2
+    assert "a schedule needs at least 2 of each" in capsys.readouterr().err
+    assert cli.main(["fidelity", "--dt", "0.03", "--out", str(tmp_path / "m"), "--quiet"]) == 2
+    assert "must divide" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_map_resumes_and_matches_the_study(tmp_path, monkeypatch):
+    """A map of part of the shipped grid, killed after two conditions and resumed: nothing is
+    flown twice, and its flights at the paper's condition are the study's."""
+    grid = ((3000.0, 5000.0), (200.0, 250.0))
+    flown = []
+    real_fly = fm.fly
+
+    def counting(setup, condition, g):
+        flown.append(condition.name)
+        return real_fly(setup, condition, g)
+
+    monkeypatch.setattr(fm, "fly", counting)
+
+    def kill(done, total, name):
+        if done == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        fm.fidelity_map(tmp_path, grid=grid, progress=kill)
+    assert len(flown) == 2 and len(list((tmp_path / "conditions").glob("*.json"))) == 2
+    doc = fm.fidelity_map(tmp_path, grid=grid)
+    names = [c.name for c in fm.conditions(*grid)]
+    assert sorted(flown) == sorted(names)  # each once
+    assert doc["conditions_flown_this_run"] == len(names) - 2
+    for f in ("fidelity.json", "fidelity.md", "fidelity_maneuver_1.png", "fidelity_maneuver_3.png", "fidelity_approaches.png"):
+        assert (tmp_path / f).stat().st_size > 0
+    assert json.loads((tmp_path / "fidelity.json").read_text())["summary"] == doc["summary"]
+    study = ex.run(("maneuver_1", "maneuver_2", "maneuver_3"), tables="scheduled")
+    from jaxflight.study import path_differences
+
+    for name in ("maneuver_1", "maneuver_2", "maneuver_3"):
+        a, b = study[name]["rigid_body"].path, study[name]["point_mass"].path
+        want = path_differences(a.x, a.y, a.h, b.x, b.y, b.h)
+        got = next(r for r in doc["records"] if r["maneuver"] == name and (r["altitude_m"], r["airspeed_m_s"]) == (3000.0, 200.0))
+        assert got["max_horizontal_distance_m"] == pytest.approx(want["max_horizontal_distance_m"], rel=1e-9)
+        assert got["time_outside_grid_s"] == 0.0
+    assert all(r["point_mass_status"] in (0, 2) and r["rigid_body_status"] == 0 for r in doc["records"])
