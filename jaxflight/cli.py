@@ -361,9 +361,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_sweep_parser(sub)
 
-    from jaxflight.calibrate.cli import add_parser as add_calibrate_parser
+    from jaxflight.calibrate.cli import add_fidelity_parser, add_parser as add_calibrate_parser
 
     add_calibrate_parser(sub)
+    add_fidelity_parser(sub)
 
     from jaxflight.optimize.cli import add_parser as add_optimize_parser
 

@@ -353,6 +353,32 @@ def test_cli_removes_its_checkpoints_after_a_finished_run(tiny_calibration, tmp_
 
 
 @pytest.mark.slow
+def test_cli_maps_the_fidelity_of_a_grid(tiny_calibration, tmp_path, monkeypatch, capsys):
+    """A grid calibration ends with its fidelity map (the tiny calibration handed in at every node,
+    the map flown for real), summarised in report.md and report.json."""
+    import dataclasses
+
+    from jaxflight.calibrate import _calibrate
+    from jaxflight.cli import main
+
+    def calibrate_condition(h, v, options, *, checkpoint, progress, **kwargs):
+        progress(1, 1, 0.5)
+        return dataclasses.replace(tiny_calibration, altitude=h, airspeed=v)
+
+    monkeypatch.setattr(_calibrate, "calibrate_condition", calibrate_condition)
+    out = tmp_path / "grid.json"
+    assert main(["calibrate", "--altitude", "5000,7000", "--airspeed", "200,250", "--out", str(out), "--quiet"]) == 0
+    report = tmp_path / "grid-report"
+    doc = json.loads((report / "report.json").read_text())
+    fidelity = json.loads((report / "fidelity" / "fidelity.json").read_text())
+    assert doc["fidelity"]["summary"] == fidelity["summary"]
+    assert {(r["altitude_m"], r["airspeed_m_s"]) for r in fidelity["records"] if r["kind"] == "off_node"} == {(6000.0, 225.0)}
+    assert fidelity["grid"] == {"altitude_m": [5000.0, 7000.0], "airspeed_m_s": [200.0, 250.0]}
+    assert "## Fidelity map of the grid" in (report / "report.md").read_text()
+    assert "validation" not in doc  # the paper's condition is not on this grid
+
+
+@pytest.mark.slow
 def test_report_holds_the_figure_tables_and_json_of_the_run(tiny_calibration, tmp_path):
     from jaxflight.calibrate.cli import write_report
 

@@ -26,7 +26,7 @@ def test_help_imports_no_jax():
         from jaxflight import cli
 
         commands = re.search(r"[{]([^}]*)[}]", cli.build_parser().format_usage()).group(1).split(",")
-        assert commands == ["fly", "reproduce", "tune-autopilot", "sweep", "calibrate", "optimize"], commands
+        assert commands == ["fly", "reproduce", "tune-autopilot", "sweep", "calibrate", "fidelity", "optimize"], commands
         out = io.StringIO()
         with contextlib.redirect_stdout(out):
             assert cli.main([]) == 0

@@ -49,7 +49,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--bank-response", choices=("second", "first"), default="second",
                    help="point-mass bank response to fit: 'second' (the bank rate lags by a fitted tau_phi_rate; default) "
                         "or 'first' (the paper's first-order lag, Eq. 35)")  # fmt: skip
-    p.add_argument("--no-validation", action="store_true", help="skip the held-out maneuvers 1-3 (about a minute)")
+    p.add_argument("--no-validation", action="store_true",
+                   help="skip the held-out maneuvers 1-3 (about a minute) and, for a grid, the fidelity map (about 2 minutes)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
     return p
@@ -117,7 +118,11 @@ def run(args: argparse.Namespace) -> int:
     if paper is not None and not args.no_validation:
         say("held-out maneuvers 1-3 with Table 1, the wind-tunnel guess and the calibration")
         validation = validate_all(paper)
-    write_report(report, results, validation, out)
+    fidelity = None
+    if len(args.altitude) >= 2 and len(args.airspeed) >= 2 and not args.no_validation:
+        say(f"the fidelity map of the grid ({report / 'fidelity'}; resumes if killed)")
+        fidelity = fidelity_of(out, report / "fidelity", quiet=args.quiet)
+    write_report(report, results, validation, out, fidelity)
     say(f"wrote {report / 'report.md'} and {report / 'report.json'}")
     for ck in checkpoints.values():  # done: a rerun starts afresh instead of resuming a finished run
         ck.unlink(missing_ok=True)
@@ -128,6 +133,78 @@ def run(args: argparse.Namespace) -> int:
                   f"{float(c.params.tau_phi):.3f} s" + ("" if c.params.tau_phi_rate is None else
                                                         f", bank-rate lag {float(c.params.tau_phi_rate):.3f} s"))  # fmt: skip
     print(f"Load with jaxflight.point_mass.load_params({str(out)!r}).")
+    return 0
+
+
+def add_fidelity_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``fidelity`` (the fidelity map of an existing calibration) on the sub-command parsers."""
+    p = subparsers.add_parser("fidelity", help="the fidelity map: maneuvers 1-3 and the approaches flown by both models over a "
+                                               "calibration's altitude x airspeed grid (about 2 minutes)")  # fmt: skip
+    p.add_argument("calibration", nargs="?", default=None,
+                   help="calibration file of a grid (jaxflight calibrate --out), flown as params that follow the flight; "
+                        "default the shipped calibration")  # fmt: skip
+    p.add_argument("--tables", choices=("scheduled", "calibrated", "paper"), default="scheduled",
+                   help="without a file: the shipped calibration followed along the flight (default), read at each "
+                        "condition and held, or the paper's Table 1")  # fmt: skip
+    p.add_argument("--out", default="fidelity-map", help="output folder (default ./fidelity-map); a rerun resumes in it")
+    p.add_argument("--dt", type=float, default=0.01, help="RK4 step, s (default 0.01)")
+    p.add_argument("--fresh", action="store_true", help="discard the folder's earlier flights instead of resuming")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=run_fidelity)
+    return p
+
+
+def fidelity_of(calibration: Path | None, folder: Path, *, tables: str = "scheduled", dt: float = 0.01, fresh: bool = False,
+                quiet: bool = False) -> dict:  # fmt: skip
+    """The fidelity map (:func:`jaxflight.study.fidelity_map`) of a calibration file's grid (or, with
+    None, of the shipped ``tables``) into ``folder``, with a progress bar."""
+    import hashlib
+
+    import jax.numpy as jnp
+    from tqdm import tqdm
+
+    from jaxflight import point_mass as pm
+    from jaxflight.study import fidelity_map
+
+    params, source = None, None
+    if calibration is not None:
+        params = pm.load_schedule(calibration, jnp.float64)
+        source = hashlib.sha256(Path(calibration).read_bytes()).hexdigest()
+    bar = tqdm(desc="fidelity map", unit="condition", disable=quiet, postfix="compiling both closed loops (a first run only)")
+
+    def progress(done, total, name):
+        bar.total = total
+        bar.n = done
+        bar.set_postfix_str(name)
+        bar.refresh()
+
+    try:
+        return fidelity_map(folder, params=params, tables=tables if calibration is None else f"scheduled ({Path(calibration).name})",
+                            source=source, dt=dt, fresh=fresh, progress=progress)  # fmt: skip
+    finally:
+        bar.close()
+
+
+def run_fidelity(args: argparse.Namespace) -> int:
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from jaxflight.study import check_dt
+    from jaxflight.study import fidelity_summary_lines
+
+    check_dt(args.dt)
+    if args.calibration is not None and not Path(args.calibration).is_file():
+        print(f"jaxflight fidelity: {args.calibration} is not a file", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    if not out.parent.is_dir():
+        print(f"jaxflight fidelity: the folder of {out} does not exist", file=sys.stderr)
+        return 2
+    doc = fidelity_of(None if args.calibration is None else Path(args.calibration), out, tables=args.tables, dt=args.dt,
+                      fresh=args.fresh, quiet=args.quiet)  # fmt: skip
+    for line in fidelity_summary_lines(doc):
+        print(line)
+    print(f"Wrote {out / 'fidelity.md'}, fidelity.json and the figures.")
     return 0
 
 
@@ -206,8 +283,9 @@ def loss_figure(results: list):
     return fig
 
 
-def write_report(folder: Path, results: list, validation: dict | None, calibration_file: Path) -> None:
-    """``report.md`` (loss history figure, fitted tables beside Table 1, time constants) and ``report.json``."""
+def write_report(folder: Path, results: list, validation: dict | None, calibration_file: Path, fidelity: dict | None = None) -> None:
+    """``report.md`` (loss history figure, fitted tables beside Table 1, time constants, the held-out
+    maneuvers and, for a grid, the fidelity map's summary) and ``report.json``."""
     import jax.numpy as jnp
     import numpy as np
 
@@ -297,5 +375,12 @@ def write_report(folder: Path, results: list, validation: dict | None, calibrati
                       f"{ini['rms_horizontal_distance_m']:.1f} / {ini['max_horizontal_distance_m']:.1f} | "
                       f"{m['rms_horizontal_distance_m']:.1f} / {m['max_horizontal_distance_m']:.1f} | {ratio:.2f} | "
                       f"{PAPER_MAX_HORIZONTAL_M[name]:g} |")  # fmt: skip
+    if fidelity is not None:
+        from jaxflight.study import fidelity_summary_lines
+
+        md += ["", "## Fidelity map of the grid", "", "Maneuvers 1-3 at every node and every cell's centre, the approaches from "
+               "low altitude, flown with the calibration as params that follow the flight: `fidelity/fidelity.md` has every "
+               "flight and the figures.", ""] + [f"- {line}" for line in fidelity_summary_lines(fidelity)]  # fmt: skip
+        doc["fidelity"] = {"summary": fidelity["summary"], "folder": "fidelity"}
     write_text(folder / "report.md", "\n".join(md) + "\n")
     write_text(folder / "report.json", json.dumps(doc, indent=1))
