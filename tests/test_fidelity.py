@@ -11,6 +11,11 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import signal
+import subprocess
+import sys
+import time
 import types
 
 import jax.numpy as jnp
@@ -124,40 +129,49 @@ def test_cli_refusals(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_map_resumes_and_matches_the_study(tmp_path, monkeypatch):
-    """A map of part of the shipped grid, killed after two conditions and resumed: nothing is
-    flown twice, and its flights at the paper's condition are the study's."""
-    grid = ((3000.0, 5000.0), (200.0, 250.0))
-    flown = []
-    real_fly = fm.fly
-
-    def counting(setup, condition, g):
-        flown.append(condition.name)
-        return real_fly(setup, condition, g)
-
-    monkeypatch.setattr(fm, "fly", counting)
-
-    def kill(done, total, name):
-        if done == 2:
-            raise KeyboardInterrupt
-
-    with pytest.raises(KeyboardInterrupt):
-        fm.fidelity_map(tmp_path, grid=grid, progress=kill)
-    assert len(flown) == 2 and len(list((tmp_path / "conditions").glob("*.json"))) == 2
-    doc = fm.fidelity_map(tmp_path, grid=grid)
-    names = [c.name for c in fm.conditions(*grid)]
-    assert sorted(flown) == sorted(names)  # each once
-    assert doc["conditions_flown_this_run"] == len(names) - 2
-    for f in ("fidelity.json", "fidelity.md", "fidelity_maneuver_1.png", "fidelity_maneuver_3.png", "fidelity_approaches.png"):
-        assert (tmp_path / f).stat().st_size > 0
-    assert json.loads((tmp_path / "fidelity.json").read_text())["summary"] == doc["summary"]
-    study = ex.run(("maneuver_1", "maneuver_2", "maneuver_3"), tables="scheduled")
+def test_map_resumes_after_sigkill_and_matches_the_study(tmp_path):
+    """``jaxflight fidelity`` of a 2 x 2 calibration file (the shipped nodes at 3-5 km, 200-250 m/s),
+    SIGKILLed after its first conditions and run again: the conditions written before the kill are
+    kept as they were and not flown again; the map's flights at the paper's condition are the
+    study's (``study.run``, another entry point)."""
+    nodes = [(h, v) for h in (3000.0, 5000.0) for v in (200.0, 250.0)]
+    records = [pm.condition_record(pm.calibrated_params(h, v), h, v, {"source": "the shipped nodes"}) for h, v in nodes]
+    calibration = pm.save_calibration(tmp_path / "grid.json", records)
+    out = tmp_path / "map"
+    command = [sys.executable, "-m", "jaxflight.cli", "fidelity", str(calibration), "--out", str(out), "--quiet"]
+    assert os.environ.get("JAX_COMPILATION_CACHE_DIR"), "tests/conftest.py sets the session's compilation cache"
+    process = subprocess.Popen(command, env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 300
+    while len(list((out / "conditions").glob("*.json"))) < 2 and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    total = len(fm.conditions((3000.0, 5000.0), (200.0, 250.0)))
+    before = {p.name: p.read_bytes() for p in (out / "conditions").glob("*.json")}
+    assert 2 <= len(before) < total, "the kill came after the map had finished"
+    assert not (out / "fidelity.json").exists()
+    done = subprocess.run(command, env=dict(os.environ), capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "below the paper's 100 m in" in done.stdout
+    for name, data in before.items():
+        assert (out / "conditions" / name).read_bytes() == data
+    doc = json.loads((out / "fidelity.json").read_text())
+    assert doc["conditions_flown_this_run"] == total - len(before)
+    assert len(list((out / "conditions").glob("*.json"))) == total
+    for f in ("fidelity.md", "fidelity_maneuver_1.png", "fidelity_maneuver_2.png", "fidelity_maneuver_3.png", "fidelity_approaches.png"):
+        assert (out / f).stat().st_size > 0
+    assert {(r["altitude_m"], r["airspeed_m_s"]) for r in doc["records"] if r["kind"] == "off_node"} == {(4000.0, 225.0)}
+    assert all(r["point_mass_status"] in (0, 2) and r["rigid_body_status"] == 0 for r in doc["records"])
+    study = ex.run(("maneuver_1", "maneuver_2", "maneuver_3"), params=pm.load_schedule(calibration, jnp.float64))
     from jaxflight.study import path_differences
 
     for name in ("maneuver_1", "maneuver_2", "maneuver_3"):
         a, b = study[name]["rigid_body"].path, study[name]["point_mass"].path
         want = path_differences(a.x, a.y, a.h, b.x, b.y, b.h)
         got = next(r for r in doc["records"] if r["maneuver"] == name and (r["altitude_m"], r["airspeed_m_s"]) == (3000.0, 200.0))
-        assert got["max_horizontal_distance_m"] == pytest.approx(want["max_horizontal_distance_m"], rel=1e-9)
-        assert got["time_outside_grid_s"] == 0.0
-    assert all(r["point_mass_status"] in (0, 2) and r["rigid_body_status"] == 0 for r in doc["records"])
+        for key in ("max_horizontal_distance_m", "max_vertical_distance_m", "rms_horizontal_distance_m"):
+            assert got[key] == pytest.approx(want[key], rel=1e-9)
+        # the paper's condition is this grid's corner: maneuver 2's descent (to about 2,300 m) leaves it below
+        assert got["beyond_grid_altitude_m"] == pytest.approx(max(0.0, 3000.0 - float(np.min(b.h))), abs=1e-6)
+    assert next(r for r in doc["records"] if r["maneuver"] == "maneuver_2" and r["altitude_m"] == 3000.0
+                and r["airspeed_m_s"] == 200.0)["time_outside_grid_s"] > 10.0  # fmt: skip

@@ -404,9 +404,9 @@ def run_maneuvers(s: Setup, names: tuple[str, ...], commands: dict | None = None
 
 
 def run(names: tuple[str, ...], dt: float = 0.01, float32: bool = False, progress: Callable[[str], None] | None = None,
-        gains: Gains | None = None, tables: str = "calibrated") -> dict:  # fmt: skip
-    """Run the named experiments with the point-mass ``tables`` (:data:`TABLES`);
-    returns {name: results} (NumPy arrays)."""
+        gains: Gains | None = None, tables: str = "calibrated", params: pm.Params | pm.ScheduledParams | None = None) -> dict:  # fmt: skip
+    """Run the named experiments with the point-mass ``tables`` (:data:`TABLES`), or with point-mass
+    ``params`` of one's own; returns {name: results} (NumPy arrays)."""
     unknown = [n for n in names if n not in EXPERIMENTS]
     if unknown:
         raise ValueError(f"unknown experiment(s) {unknown}; choose from {list(EXPERIMENTS)}")
@@ -415,7 +415,7 @@ def run(names: tuple[str, ...], dt: float = 0.01, float32: bool = False, progres
     if gains is None:
         check_dt_stable(dt)
     note("trimming both models")
-    s = setup(dt, float32, gains, tables)
+    s = setup(dt, float32, gains, tables, params=params)
     if gains is not None:
         check_dt_stable(dt, s)
     results = {}
