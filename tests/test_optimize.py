@@ -193,10 +193,11 @@ def test_bad_guesses_are_refused(problem):
 def test_a_killed_solve_resumes_from_its_checkpoint(problem, solution, tmp_path):
     path = tmp_path / "solve.npz"
     guess = optimize.guess_linear(problem, TARGET, [X_F, Y_F, 10.0], [1.0], 2.0)
-    tr, fns = optimize._driver._compiled(problem)
+    _, fns = optimize._driver._compiled(problem)
     # run 5 iterations and leave their checkpoint, as a killed solve would
-    s, c = tr.pack(*guess)
-    state = fns["chunk"](fns["start"](s, c, TARGET, optimize.Options()), TARGET, optimize.Options(), jnp.asarray(5))
+    states, controls, horizon = guess
+    state = fns["start"](jnp.asarray(states), jnp.asarray(controls), jnp.asarray(horizon, jnp.float64), TARGET, optimize.Options())
+    state = fns["chunk"](state, TARGET, optimize.Options(), jnp.asarray(5))
     optimize._driver._save_checkpoint(path, state)
     resumed = optimize.solve(problem, guess, TARGET, progress=False, checkpoint=path)
     assert resumed.status == optimize.SolveStatus.CONVERGED

@@ -33,17 +33,24 @@ def _compiled(problem: Problem):
         tr = transcribe(problem)
         program = tr.program
 
-        def start(s, c, data, options):
+        def start(states, controls, horizon, data, options):
+            s, c = tr.pack(states, controls, horizon)
             return _solver.initial_state(program, s, c, data, options)
 
         def chunk(state, data, options, n):
             return _solver.advance(program, data, options, state, n)
 
+        def finish(state, data):
+            return _finish(problem, tr, state.x.s, state.x.c, data)
+
+        # one compiled program each, so that a first solve compiles these four and nothing eager
         fns = {
-            "start": jax.jit(start, static_argnums=3),
+            "start": jax.jit(start, static_argnums=4),
             "chunk": jax.jit(chunk, static_argnums=2),
-            "start_batch": jax.jit(jax.vmap(start, in_axes=(0, 0, 0, None)), static_argnums=3),
+            "finish": jax.jit(finish),
+            "start_batch": jax.jit(jax.vmap(start, in_axes=(0, 0, 0, 0, None)), static_argnums=4),
             "chunk_batch": jax.jit(jax.vmap(chunk, in_axes=(0, 0, None, None)), static_argnums=2),
+            "finish_batch": jax.jit(jax.vmap(finish)),
         }
         entry = (problem, tr, fns)
         _COMPILED[id(problem)] = entry
@@ -133,10 +140,9 @@ def _constraint_names(problem: Problem) -> tuple[list[str], list[str]]:
     return eq, ineq
 
 
-def _worst(problem: Problem, tr: Transcription, x: _solver.Iterate, data) -> tuple[str, float]:
-    ev = _solver.evaluate(tr.program, x.s, x.c, data)
-    eq = np.asarray(_solver._equalities(ev, x.s))
-    ineq = np.concatenate([np.asarray(ev.g).ravel(), np.asarray(ev.gT)])
+def _worst(problem: Problem, eq: np.ndarray, ineq: np.ndarray) -> tuple[str, float]:
+    """The most violated constraint's name and scaled value, of the equality residuals ``eq`` and
+    the inequality values ``ineq`` (violated where positive)."""
     eq_names, ineq_names = _constraint_names(problem)
     best = ("none", 0.0)
     if eq.size:
@@ -185,26 +191,34 @@ def _trajectory(problem: Problem, tr: Transcription, s, c, data):
     return jnp.arange(problem.intervals + 1) * (T / problem.intervals), node_states, nodes_u, T
 
 
-def _solution(problem, tr, state, data, seconds) -> Solution:
-    x = state.x
-    ev = _solver.evaluate(tr.program, x.s, x.c, data)
-    t, states, controls, T = _trajectory(problem, tr, x.s, x.c, data)
+def _finish(problem: Problem, tr: Transcription, s, c, data) -> dict:
+    """What a :class:`Solution` reports of the iterate ``(s, c)``: the scaled objective, the
+    equality residuals and inequality values (scaled), and the trajectory."""
+    ev = _solver.evaluate(tr.program, s, c, data)
+    t, states, controls, T = _trajectory(problem, tr, s, c, data)
+    return {"objective": _solver._objective(ev), "eq": _solver._equalities(ev, s), "ineq": jnp.concatenate([ev.g.ravel(), ev.gT]),
+            "time": t, "states": states, "controls": controls, "horizon": T}  # fmt: skip
+
+
+def _solution(problem, state, finished: dict, seconds) -> Solution:
+    """The :class:`Solution` of a final solver ``state`` and its :func:`_finish` (NumPy)."""
+    f = {k: np.asarray(v) for k, v in finished.items()}
     n = int(state.iteration)
     history = {k: np.asarray(v)[: max(n, 1)] for k, v in state.history._asdict().items()}
     status = SolveStatus(int(state.status))
     if status == SolveStatus.RUNNING:
         status = SolveStatus.ITERATION_LIMIT
-    objective = float(_solver._objective(ev)) * problem.cost_scale
-    eq = np.asarray(_solver._equalities(ev, x.s))
-    ineq = np.maximum(np.concatenate([np.asarray(ev.g).ravel(), np.asarray(ev.gT)]), 0.0)
-    viol = np.concatenate([eq, ineq])
+    objective = float(f["objective"]) * problem.cost_scale
+    eq, ineq = f["eq"], f["ineq"]
+    viol = np.concatenate([eq, np.maximum(ineq, 0.0)])
+    t, states, controls, T = f["time"], f["states"], f["controls"], f["horizon"]
     return Solution(
         time=np.asarray(t), states=np.asarray(states), controls=np.asarray(controls), horizon=float(T),
         objective=objective, status=status, iterations=n,
         max_violation=float(np.max(np.abs(viol))) if viol.size else 0.0,
         rms_violation=float(np.sqrt(np.mean(viol**2))) if viol.size else 0.0,
         optimality=float(history["optimality"][-1]) if n else float("nan"), history=history,
-        worst_constraint=_worst(problem, tr, x, data), solve_seconds=seconds, problem_name=problem.name,
+        worst_constraint=_worst(problem, eq, ineq), solve_seconds=seconds, problem_name=problem.name,
     )  # fmt: skip
 
 
@@ -261,10 +275,10 @@ def solve(
     states, controls, horizon = guess
     options = _check_options(options or Options.for_dtype(jnp.asarray(states).dtype))
     _check_guess(problem, states, controls, horizon)
-    tr, fns = _compiled(problem)
+    _, fns = _compiled(problem)
     t0 = time.perf_counter()
-    s, c = tr.pack(jnp.asarray(states), jnp.asarray(controls), horizon)
-    state = fns["start"](s, c, data, options)
+    dtype = jnp.asarray(states).dtype
+    state = fns["start"](jnp.asarray(states), jnp.asarray(controls, dtype), jnp.asarray(horizon, dtype), data, options)
     path = Path(checkpoint) if checkpoint is not None else None
     if path is not None and path.exists():
         state = _load_checkpoint(path, state)
@@ -276,7 +290,8 @@ def solve(
             _save_checkpoint(path, state)
     if bar is not None:
         bar.close()
-    solution = _solution(problem, tr, state, data, time.perf_counter() - t0)
+    finished = jax.device_get(fns["finish"](state, data))
+    solution = _solution(problem, state, finished, time.perf_counter() - t0)
     if path is not None and path.exists():
         path.unlink()
     return solution
@@ -289,10 +304,10 @@ def solve_batch(problem: Problem, guesses, data, *, options: Options | None = No
     states, controls, horizon = guesses
     options = _check_options(options or Options.for_dtype(jnp.asarray(states).dtype))
     _check_guess(problem, states, controls, np.asarray(horizon))
-    tr, fns = _compiled(problem)
+    _, fns = _compiled(problem)
     t0 = time.perf_counter()
-    s, c = jax.vmap(tr.pack)(jnp.asarray(states), jnp.asarray(controls), jnp.asarray(horizon))
-    state = fns["start_batch"](s, c, data, options)
+    dtype = jnp.asarray(states).dtype
+    state = fns["start_batch"](jnp.asarray(states), jnp.asarray(controls, dtype), jnp.asarray(horizon, dtype), data, options)
     bar = _progress(problem, options, progress)
     while bool(np.any(np.asarray(state.status) == SolveStatus.RUNNING)):
         state = fns["chunk_batch"](state, data, options, jnp.asarray(chunk))
@@ -303,12 +318,11 @@ def solve_batch(problem: Problem, guesses, data, *, options: Options | None = No
             bar.refresh()
     if bar is not None:
         bar.close()
+    finished = jax.device_get(fns["finish_batch"](state, data))
     seconds = time.perf_counter() - t0
     n = np.shape(state.status)[0]
-    return [
-        _solution(problem, tr, jax.tree.map(lambda a: a[i], state), jax.tree.map(lambda a: a[i], data), seconds)
-        for i in range(n)
-    ]
+    state = jax.device_get(state)
+    return [_solution(problem, jax.tree.map(lambda a: a[i], state), jax.tree.map(lambda a: a[i], finished), seconds) for i in range(n)]
 
 
 def _progress(problem, options, enabled):
