@@ -40,6 +40,7 @@ __getattr__, __dir__ = _lazy.attach(
         "jaxflight.point_mass": ("FORMAT", "VERSION", "condition_record", "load_params", "read_calibration", "save_calibration"),
         "jaxflight.calibrate._fit": ("CHANNELS", "FitOptions", "Windows", "apply", "calibration_loss", "initial_theta", "loss_terms",
                                      "windows"),
-        "jaxflight.calibrate._validate": ("HELD_OUT", "PAPER_MAX_HORIZONTAL_M", "validate"),
+        "jaxflight.calibrate._validate": ("HELD_OUT", "validate"),
+        "jaxflight.study": ("PAPER_MAX_HORIZONTAL_M",),
     },
 )  # fmt: skip

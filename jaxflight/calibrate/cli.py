@@ -291,7 +291,7 @@ def write_report(folder: Path, results: list, validation: dict | None, calibrati
 
     from jaxflight import point_mass as pm
     from jaxflight._atomic import write_figure, write_text
-    from jaxflight.calibrate._validate import PAPER_MAX_HORIZONTAL_M
+    from jaxflight.study import PAPER_MAX_HORIZONTAL_M
 
     paper_tau = pm.paper_time_constants()
 

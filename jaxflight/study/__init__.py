@@ -7,7 +7,7 @@
 
 from jaxflight import _lazy
 
-__all__ = ["AIRSPEED", "ALTITUDE", "EXPERIMENTS", "MANEUVERS", "STEPS", "Setup", "check_dt", "compute_metrics",
+__all__ = ["AIRSPEED", "ALTITUDE", "EXPERIMENTS", "MANEUVERS", "PAPER_MAX_HORIZONTAL_M", "STEPS", "Setup", "check_dt", "compute_metrics",
            "crab_sideslip", "fidelity_map", "fidelity_summary_lines", "path_differences", "reproduce", "rk4_stable", "run", "run_maneuvers", "same_program",
            "setup", "stability_limit", "step_metrics"]  # fmt: skip
 
@@ -15,7 +15,7 @@ __all__ = ["AIRSPEED", "ALTITUDE", "EXPERIMENTS", "MANEUVERS", "STEPS", "Setup",
 __getattr__, __dir__ = _lazy.attach(
     __name__,
     names={
-        "jaxflight.study._catalogue": ("EXPERIMENTS", "MANEUVERS", "STEPS"),
+        "jaxflight.study._catalogue": ("EXPERIMENTS", "MANEUVERS", "PAPER_MAX_HORIZONTAL_M", "STEPS"),
         "jaxflight.study._experiments": ("AIRSPEED", "ALTITUDE", "Setup", "check_dt", "crab_sideslip", "rk4_stable", "run",
                                          "run_maneuvers", "same_program", "setup", "stability_limit"),
         "jaxflight.study._fidelity": ("fidelity_map", "fidelity_summary_lines"),

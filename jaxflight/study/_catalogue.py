@@ -13,6 +13,8 @@ CROSSWIND = 10.0
 GLIDE_SLOPE_DEG = 3.0
 APPROACH_START = 5.0
 """s: the descent and (wing-low) the decrab begin."""
+PAPER_MAX_HORIZONTAL_M = {"maneuver_1": 100.0, "maneuver_2": 120.0, "maneuver_3": 30.0}
+"""m: the paper's largest horizontal distances between its two models in maneuvers 1-3 (Figs. 11, 17, 23)."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -81,13 +81,13 @@ class Setup:
     def rb_alpha(self) -> float:
         return float(f16.air_data(self.rb_params, self.rb_trim.state).alpha)
 
-    @property
-    def dynamic_pressure(self) -> float:
-        """Pa, at the condition (the rigid body's atmosphere)."""
+    def dynamic_pressure(self, altitude: float | None = None, airspeed: float | None = None) -> float:
+        """Pa, in the rigid body's atmosphere, at ``altitude`` (m) and ``airspeed`` (m/s), by default the condition's."""
         from jaxflight import atmosphere
 
-        rho = float(atmosphere.evaluate(self.rb_params.atmosphere, jnp.asarray(self.altitude, jnp.float64)).density)
-        return 0.5 * rho * self.airspeed**2
+        h = self.altitude if altitude is None else altitude
+        v = self.airspeed if airspeed is None else airspeed
+        return 0.5 * float(atmosphere.evaluate(self.rb_params.atmosphere, jnp.asarray(h, jnp.float64)).density) * v**2
 
     @property
     def rb_thrust(self) -> float:
@@ -176,6 +176,7 @@ def setup(dt: float = 0.01, float32: bool = False, gains: Gains | None = None, t
     dt = check_dt(dt)
     altitude, airspeed = float(altitude), float(airspeed)
     rb_params64 = f16.default_params()
+
     def pick(dtype):
         if params is None:
             return point_mass_params(tables, dtype, altitude=altitude, airspeed=airspeed)
@@ -184,12 +185,11 @@ def setup(dt: float = 0.01, float32: bool = False, gains: Gains | None = None, t
     pm_params64 = same_program(pick(jnp.float64))
     rb_trim = f16.trim(rb_params64, airspeed, altitude)
     pm_trim = pm.trim(pm_params64, airspeed, altitude)
-    if int(pm_trim.status) != 0 or int(rb_trim.status) != 0:
-        from jaxflight.status import describe
+    from jaxflight.status import describe
 
-        bad = "point-mass model" if int(pm_trim.status) != 0 else "rigid body"
-        raise ValueError(f"the {bad} does not trim at {altitude:g} m, {airspeed:g} m/s: "
-                         f"{describe(pm_trim.status if bad != 'rigid body' else rb_trim.status)}")  # fmt: skip
+    for model, trimmed in (("rigid body", rb_trim), ("point-mass model with these params", pm_trim)):
+        if int(trimmed.status) != 0:
+            raise ValueError(f"the {model} does not trim at {altitude:g} m, {airspeed:g} m/s: {describe(trimmed.status)}")
     paper_alpha = None
     if (altitude, airspeed) != (ALTITUDE, AIRSPEED):
         paper_alpha = float(f16.air_data(rb_params64, f16.trim(rb_params64, AIRSPEED, ALTITUDE).state).alpha)
@@ -311,8 +311,7 @@ def scaled_alpha(s: Setup, alpha: float) -> float:
     paper's condition."""
     if s.paper_alpha is None:
         return alpha
-    paper = dataclasses.replace(s, altitude=ALTITUDE, airspeed=AIRSPEED)
-    return s.rb_alpha + (alpha - s.paper_alpha) * paper.dynamic_pressure / s.dynamic_pressure
+    return s.rb_alpha + (alpha - s.paper_alpha) * s.dynamic_pressure(ALTITUDE, AIRSPEED) / s.dynamic_pressure()
 
 
 def _maneuver_inputs(s: Setup, name: str, commands: dict | None = None):

@@ -41,14 +41,12 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxflight.study._catalogue import APPROACH_START, CROSSWIND, GLIDE_SLOPE_DEG
+from jaxflight.study._catalogue import APPROACH_START, CROSSWIND, GLIDE_SLOPE_DEG, PAPER_MAX_HORIZONTAL_M
 
 MAP_VERSION = 1
 """Bumped when what a condition's flights are changes: a map folder of another version is not resumed."""
 MANEUVERS = ("maneuver_1", "maneuver_2", "maneuver_3")
 APPROACHES = ("crab", "wing_low")
-PAPER_MAX_HORIZONTAL_M = {"maneuver_1": 100.0, "maneuver_2": 120.0, "maneuver_3": 30.0}
-"""The paper's largest horizontal distances between its two models (Figs. 11, 17, 23), m."""
 APPROACH_CLEARANCE_M = 100.0
 """m: the approaches end this far above the grid's lowest altitude."""
 DURATION_S = 65.0
@@ -319,6 +317,7 @@ def write_figures(out: Path, records: list[dict], tables: str) -> None:
     """``fidelity_<maneuver>.png`` (largest horizontal and vertical distance at each condition,
     altitude over airspeed) and ``fidelity_approaches.png``."""
     from matplotlib import colormaps
+    from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Normalize
     from matplotlib.figure import Figure
 
@@ -341,7 +340,7 @@ def write_figures(out: Path, records: list[dict], tables: str) -> None:
                            linewidths=2.0 if over else 0.6)  # fmt: skip
                 ax.annotate(f"{val:.0f}", (r["airspeed_m_s"], r["altitude_m"] / 1000.0), textcoords="offset points",
                             xytext=(0, 11), ha="center", fontsize=7)  # fmt: skip
-            fig.colorbar(cmap_mappable(cmap, norm), ax=ax, label=label)
+            fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax, label=label)
             ax.set_xlabel("airspeed (m/s)")
             ax.set_title(f"{label.split(' (')[0]}: largest {np.nanmax(values):.0f} m, median {np.nanmedian(values):.0f} m", fontsize=9)
             ax.grid(True, alpha=0.3)
@@ -367,9 +366,3 @@ def write_figures(out: Path, records: list[dict], tables: str) -> None:
     fig.tight_layout()
     write_figure(out / "fidelity_approaches.png", fig, dpi=100)
 
-
-def cmap_mappable(cmap, norm):
-    """A colour-bar source for ``cmap`` over ``norm``."""
-    from matplotlib.cm import ScalarMappable
-
-    return ScalarMappable(norm=norm, cmap=cmap)

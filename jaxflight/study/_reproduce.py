@@ -21,14 +21,12 @@ from jaxflight._atomic import make_folder
 from jaxflight import point_mass as pm
 from jaxflight.study import _experiments as ex
 from jaxflight.study import _plots
+from jaxflight.study._catalogue import PAPER_MAX_HORIZONTAL_M
 from jaxflight.study._metrics import path_differences, step_metrics, wrap_deg
 
 MARKER = ".jaxflight-reproduce"
-PAPER = {
-    "maneuver_1": {"max_horizontal_distance_m": 100.0},
-    "maneuver_2": {"max_horizontal_distance_m": 120.0},
-    "maneuver_3": {"max_horizontal_distance_m": 30.0, "alpha_hold_deg": 1.15},
-}
+PAPER = {name: {"max_horizontal_distance_m": m} for name, m in PAPER_MAX_HORIZONTAL_M.items()}
+PAPER["maneuver_3"]["alpha_hold_deg"] = 1.15
 """The paper's own figures (Sec. IV): the largest horizontal distance between
 the models ('about 100 m', 'about 120 m', 'about 30 m') and the alpha that
 holds 3000 m in maneuver 3."""
