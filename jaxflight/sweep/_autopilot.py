@@ -178,7 +178,7 @@ def _closed_loop(fly, params, gains, initial, autopilot, trim_values: dict, trim
     steps, shift = _schedules(settings, timing, trim_values)
     result = fly(
         params, gains, initial, steps, autopilot=autopilot, wind=sample.wind, dt=timing.dt, save_every=timing.save_every,
-        checkpoint=None, check_envelope=False, offset=shift,
+        checkpoint=timing.checkpoint, check_envelope=False, offset=shift,
     )  # fmt: skip
     load_factor, limit = jax.vmap(at)(result.trajectory.state.aircraft, result.commands, result.time)
     traj, path = result.trajectory, result.path

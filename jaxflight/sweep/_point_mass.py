@@ -29,6 +29,7 @@ import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxflight import point_mass as pm
 from jaxflight._numerics import safe_arcsin
@@ -163,6 +164,40 @@ def parse_values(loc: Locator, table: dict, key: str, times: tuple, unit: str) -
     return [float(v) for v in values]
 
 
+def schedule_settings(times, commands: dict, *, interpolation: str = "linear", offsets: bool = True,
+                      tables: str = "table1") -> tuple:
+    """The settings of a ``"schedule"`` sweep (what its ``[maneuver]`` table parses to), for
+    :func:`jaxflight.sweep.fly` or ``sweep.replace(maneuver="schedule", settings=...)``.
+
+    Args:
+        times: knot times (s), from 0, increasing.
+        commands: field (``"alpha"``, ``"beta"``, ``"phi"`` in rad, ``"thrust"`` in N) -> one value
+            per knot; NumPy or traced JAX arrays (to differentiate a flight by them).
+        interpolation: ``"linear"`` or ``"step"``.
+        offsets: the values are offsets from the trim's commands (``delta_*`` in a file), else absolute.
+        tables: :data:`TABLES`.
+    """
+    if interpolation not in ("linear", "step"):
+        raise ValueError(f'interpolation must be "linear" or "step", got {interpolation!r}')
+    if tables not in TABLES:
+        raise ValueError(f"tables must be one of {TABLES}, got {tables!r}")
+    unknown = set(commands) - set(COMMANDS)
+    if unknown:
+        raise ValueError(f"unknown command fields {sorted(unknown)}; the schedule's are {list(COMMANDS)}")
+    times = tuple(float(t) for t in times)
+    if not times or times[0] != 0.0 or any(b <= a for a, b in zip(times, times[1:])):
+        raise ValueError(f"times must start at 0 s and increase strictly, got {times}")
+    for field, values in commands.items():
+        shape = np.shape(values) if isinstance(values, (list, tuple)) else jnp.shape(values)
+        if shape != (len(times),):
+            raise ValueError(f"commands[{field!r}] must have one value per knot ({len(times)}), got shape {shape}")
+    def values_of(v):  # concrete values as floats: settings that hash and go into a sweep's identity
+        return v if isinstance(v, jax.core.Tracer) else tuple(float(x) for x in np.asarray(v, dtype=np.float64).ravel())
+
+    ordered = tuple((field, offsets, values_of(commands[field])) for field in COMMANDS if field in commands)
+    return (interpolation, times, ordered) + (() if tables == "table1" else (tables,))
+
+
 def schedule_at(interpolation: str, times: jnp.ndarray, values: jnp.ndarray, t: jnp.ndarray) -> jnp.ndarray:
     if interpolation == "linear":
         return jnp.interp(t, times, values)
@@ -241,7 +276,7 @@ def fly(settings: tuple, sample: Sample, timing: Timing) -> Flight:
 
     traj = pm.simulate(
         params, trim.state, command, n_steps=timing.n_steps, dt=timing.dt, wind=sample.wind, save_every=timing.save_every,
-        checkpoint=None, check_envelope=False,
+        checkpoint=timing.checkpoint, check_envelope=False,
     )  # fmt: skip
 
     def at(state, t):

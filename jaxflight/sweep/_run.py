@@ -55,8 +55,28 @@ def _fold(key: jax.Array, name: str) -> jax.Array:
     return jax.random.fold_in(key, zlib.crc32(name.encode()) & 0x7FFFFFFF)
 
 
-def _timing(sweep: Sweep) -> Timing:
-    return Timing(sweep.duration, sweep.dt, sweep.n_steps, sweep.save_every, sweep.dtype)
+def _timing(sweep: Sweep, checkpoint: int | str | None = None) -> Timing:
+    return Timing(sweep.duration, sweep.dt, sweep.n_steps, sweep.save_every, sweep.dtype, checkpoint)
+
+
+def fly(sweep: Sweep, sample: Sample, *, settings=None, checkpoint: int | str | None = None) -> Flight:
+    """One sample flown by the sweep's task, as :func:`run` flies it (a pure function of the
+    :class:`Sample`: ``jit``, ``vmap`` over samples from :func:`draw`).
+
+    Args:
+        sweep: the sweep (its model, task, timing and dtype).
+        sample: from :func:`draw` (index -1: the calm-air nominal flight).
+        settings: the task's settings in place of the sweep's, e.g.
+            :func:`schedule_settings`; their values may be traced arrays, to differentiate a
+            flight by its command schedule.
+        checkpoint: reverse-mode memory of the rollout (:attr:`Timing.checkpoint`): ``"auto"``
+            to take gradients through long flights; the default None only flies forward.
+
+    Returns:
+        the task's :class:`Flight` (states at ``sweep.sample_interval``).
+    """
+    task = get_task(sweep.model, sweep.maneuver)
+    return task.fly(sweep.settings if settings is None else settings, sample, _timing(sweep, checkpoint))
 
 
 def _mean_wind(sweep: Sweep, inputs: dict, air: jnp.ndarray) -> Wind:

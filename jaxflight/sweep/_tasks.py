@@ -89,6 +89,10 @@ class Timing:
         n_steps: number of steps.
         save_every: steps between saved states.
         dtype: the floating dtype name (``"float64"`` or ``"float32"``).
+        checkpoint: reverse-mode memory of a task's rollout, as
+            :func:`jaxflight.integrate.rollout`'s (``"auto"``: each step rematerialised);
+            None (the runner's: it only flies forward) stores nothing for a gradient.
+            Tasks that differentiate nothing may ignore it.
     """
 
     duration: float
@@ -96,6 +100,7 @@ class Timing:
     n_steps: int
     save_every: int
     dtype: str
+    checkpoint: int | str | None = None
 
 
 FlyFn = Callable[[Hashable, Sample, Timing], Flight]
