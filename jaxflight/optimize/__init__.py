@@ -12,6 +12,9 @@ pure-JAX interior-point method.
         heading reversal and climb with the paper's point-mass model).
     fly_rigid_body / RigidBodyFlight: an F-16 problem's optimal schedule flown by the rigid-body
         F-16 under the autopilots, against the optimal path.
+    robust_schedule / judge_schedule / RobustSchedule / Threshold / threshold_miss / threshold_of /
+        miss_statistics: one open-loop command schedule optimised over a batch of a sweep's winds
+        (the robust approach), judged on fresh winds by the sweep runner.
     load_problem / parse_problem / ProblemFile / ProblemFileError / build_problem / problem_examples:
         problem files (TOML): an F-16 climb or reversal from and to conditions of one's own.
 """
@@ -19,9 +22,10 @@ pure-JAX interior-point method.
 from jaxflight import _lazy
 
 __all__ = [
-    "Options", "Problem", "ProblemFile", "ProblemFileError", "RigidBodyFlight", "Solution", "SolveStatus", "Transcription",
-    "build_problem", "fly_rigid_body", "guess_linear", "load_problem", "parse_problem", "problem_examples", "problems",
-    "segment_rollout", "solve", "solve_batch", "transcribe",
+    "Options", "Problem", "ProblemFile", "ProblemFileError", "RigidBodyFlight", "RobustSchedule", "Solution", "SolveStatus",
+    "Threshold", "Transcription", "build_problem", "fly_rigid_body", "guess_linear", "judge_schedule", "load_problem",
+    "miss_statistics", "parse_problem", "problem_examples", "problems", "robust_schedule", "segment_rollout", "solve",
+    "solve_batch", "threshold_miss", "threshold_of", "transcribe",
 ]  # fmt: skip
 
 # imported when first used: ``jaxflight optimize --help`` builds its parser without JAX
@@ -34,6 +38,8 @@ __getattr__, __dir__ = _lazy.attach(
                                       "problem_examples"),
         "jaxflight.optimize._problem": ("Problem", "Transcription", "segment_rollout", "transcribe"),
         "jaxflight.optimize._rigid_body": ("RigidBodyFlight", "fly_rigid_body"),
+        "jaxflight.optimize._robust": ("RobustSchedule", "Threshold", "judge_schedule", "miss_statistics", "robust_schedule",
+                                       "threshold_miss", "threshold_of"),
         "jaxflight.optimize._solver": ("Options", "SolveStatus"),
     },
 )

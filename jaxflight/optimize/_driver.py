@@ -230,14 +230,17 @@ def _check_options(options: Options) -> Options:
     return options
 
 
-def _save_checkpoint(path: Path, state) -> None:
+def save_checkpoint(path: Path, state) -> None:
+    """Write the PyTree ``state`` to the ``.npz`` ``path`` atomically (a temporary file, renamed)."""
     leaves = jax.tree.leaves(state)
     tmp = path.with_suffix(".tmp.npz")
     np.savez(tmp, *[np.asarray(leaf) for leaf in leaves])
     os.replace(tmp, path)
 
 
-def _load_checkpoint(path: Path, like):
+def load_checkpoint(path: Path, like):
+    """The PyTree written by :func:`save_checkpoint` at ``path``, in the structure and dtypes of
+    ``like``; ``ValueError`` if its leaves do not match (another problem or setting)."""
     with np.load(path) as f:
         arrays = [f[f"arr_{i}"] for i in range(len(f.files))]
     leaves, treedef = jax.tree.flatten(like)
@@ -281,13 +284,13 @@ def solve(
     state = fns["start"](jnp.asarray(states), jnp.asarray(controls, dtype), jnp.asarray(horizon, dtype), data, options)
     path = Path(checkpoint) if checkpoint is not None else None
     if path is not None and path.exists():
-        state = _load_checkpoint(path, state)
+        state = load_checkpoint(path, state)
     bar = _progress(problem, options, progress)
     while int(state.status) == SolveStatus.RUNNING:
         state = fns["chunk"](state, data, options, jnp.asarray(chunk))
         _show(bar, state, problem)
         if path is not None:
-            _save_checkpoint(path, state)
+            save_checkpoint(path, state)
     if bar is not None:
         bar.close()
     finished = jax.device_get(fns["finish"](state, data))

@@ -27,7 +27,11 @@ PROBLEMS = {
     "(point-mass model, flown by the rigid body)",
     "f16-climb": "the F-16's minimum-time climb from 3,000 m, 200 m/s to 9,000 m, 250 m/s, level "
     "(point-mass model, flown by the rigid body)",
+    "robust-approach": "one open-loop command schedule for a crosswind approach, optimised over a batch of drawn winds "
+    "(the sweep robust_approach, or --sweep FILE) and judged against the calm-air optimum on fresh winds",
 }
+ROBUST_OPTIONS = ("samples", "judge", "sweep")
+"""The options only ``robust-approach`` takes; the transcription's options do not apply to it."""
 DEFAULTS = {"bryson": (1000, 4, 350.0), "f16-reversal": (100, 10, 15.0), "f16-climb": (300, 10, 60.0)}
 """Per problem: default intervals, RK4 steps per interval, and the horizon (s) of its initial guess."""
 MAX_RK4_DT = {"bryson": 0.1, "f16-reversal": 0.02, "f16-climb": 0.02}
@@ -55,7 +59,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                      help="shooting segments, dividing the intervals (default: 5 intervals each, or 1 if 5 does not divide)")  # fmt: skip
     opt.add_argument("--substeps", type=positive_int, help="RK4 steps per interval (default: bryson 4, F-16 problems 10)")
     opt.add_argument("--max-iter", type=positive_int,
-                     help="interior-point iterations at most (default: bryson 300, F-16 problems 1500, their BFGS needs more)")  # fmt: skip
+                     help="iterations at most (default: bryson 300, F-16 problems 1500, their BFGS needs more; "
+                          "robust-approach 150 L-BFGS iterations)")  # fmt: skip
+    opt.add_argument("--samples", type=positive_int, help="robust-approach: training winds (default 256)")
+    opt.add_argument("--judge", type=positive_int, help="robust-approach: fresh winds both schedules are flown on (default 10000)")
+    opt.add_argument("--sweep", metavar="FILE",
+                     help="robust-approach: a point-mass schedule sweep file in place of the shipped robust_approach")  # fmt: skip
     opt.add_argument("--quiet", action="store_true", help="no progress bar")
     opt.set_defaults(run=run_command)
     return opt
@@ -66,6 +75,21 @@ def _check(args) -> None:
     errors name its line and field)."""
     args.spec = None
     kind = args.problem
+    robust = [f"--{name}" for name in ROBUST_OPTIONS if getattr(args, name, None) is not None]
+    if kind == "robust-approach":
+        given = [f"--{name}" for name in ("intervals", "segments", "substeps") if getattr(args, name) is not None]
+        if given:
+            raise ValueError(f"{', '.join(given)} do not apply to robust-approach (a schedule of knots every 5 s, "
+                             "flown at the sweep file's dt)")  # fmt: skip
+        from jaxflight.sweep import load_sweep
+
+        args.base = load_sweep(args.sweep or "robust_approach")
+        if (args.base.model, args.base.maneuver) != ("point_mass", "schedule"):
+            raise ValueError(f"{args.sweep}: the robust approach needs [sweep] model = \"point_mass\" and [maneuver] "
+                             f"kind = \"schedule\", got {args.base.model!r} and {args.base.maneuver!r}")  # fmt: skip
+        return
+    if robust:
+        raise ValueError(f"{', '.join(robust)} only apply to robust-approach")
     if kind not in PROBLEMS:
         from jaxflight.optimize._file import load_problem
 
@@ -256,6 +280,11 @@ def run_command(args: argparse.Namespace) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)  # the solve runs in float64
+    if args.problem == "robust-approach":
+        from jaxflight.optimize import _robust_report
+
+        return _robust_report.run(args.base, out, samples=args.samples or 256, judge=args.judge or 10_000,
+                                  max_iter=args.max_iter or 150, progress=not args.quiet)  # fmt: skip
 
     from jaxflight import optimize
 
