@@ -198,7 +198,7 @@ def test_a_killed_solve_resumes_from_its_checkpoint(problem, solution, tmp_path)
     states, controls, horizon = guess
     state = fns["start"](jnp.asarray(states), jnp.asarray(controls), jnp.asarray(horizon, jnp.float64), TARGET, optimize.Options())
     state = fns["chunk"](state, TARGET, optimize.Options(), jnp.asarray(5))
-    optimize._driver._save_checkpoint(path, state)
+    optimize._driver.save_checkpoint(path, state)
     resumed = optimize.solve(problem, guess, TARGET, progress=False, checkpoint=path)
     assert resumed.status == optimize.SolveStatus.CONVERGED
     assert resumed.iterations == solution.iterations  # neither lost nor repeated

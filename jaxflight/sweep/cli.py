@@ -6,6 +6,7 @@ import argparse
 import math
 import sys
 import time
+from pathlib import Path
 from typing import TextIO
 
 from jaxflight.cli import positive_int
@@ -18,9 +19,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         description="Fly the samples of a sweep file in chunks over every device JAX sees, writing each chunk's results "
         "to DIR as it completes (read them with jaxflight.sweep.load(DIR)), then a summary and plots.",
     )  # fmt: skip
-    sweep.add_argument("file", help="the sweep definition (TOML), or the name of an example shipped with jaxflight: "
-                       "crosswind_approach, demo_gusty_approach, maneuver3_random_winds, mass_dispersion, "
-                       "rigid_body_cg_dispersion, turbulent_turn")  # fmt: skip
+    shipped = sorted(p.stem for p in (Path(__file__).parent / "examples").glob("*.toml"))  # without importing JAX
+    sweep.add_argument("file", help=f"the sweep definition (TOML), or the name of an example shipped with jaxflight: "
+                       f"{', '.join(shipped)}")  # fmt: skip
     sweep.add_argument("--out", metavar="DIR", help="the results folder: new or empty, or this sweep's with --resume")
     sweep.add_argument("--resume", action="store_true", help="continue an interrupted run in DIR (keeps its finished chunks)")
     sweep.add_argument("--samples", type=positive_int, metavar="N", help="number of samples (overrides the file)")
