@@ -10,8 +10,14 @@ What is measured (one process, float64, the shipped sweep ``robust_approach``):
 * the cost: optimisation wall time (compilation included), iterations, one forward evaluation
   of the training batch and one value-and-gradient.
 
+* float32 (``--float32-only``, from the saved results): the robust schedule flown on the same 256
+  fresh winds (drawn in float64, cast) in float32 and float64, the largest differences of the
+  miss; and a 10-iteration float32 optimisation on 64 winds. (A float32 sweep draws other winds:
+  JAX's random numbers depend on the dtype.)
+
 Run:
     python benchmarks/robust_approach.py --json benchmarks/results/robust_approach.json
+    python benchmarks/robust_approach.py --float32-only --json benchmarks/results/robust_approach_float32.json
 """
 
 from __future__ import annotations
@@ -58,6 +64,37 @@ def evaluation_cost(base, schedule, samples: int) -> dict:
     return out
 
 
+def float32_accuracy(base, saved: dict) -> dict:
+    """The saved robust schedule on 256 fresh winds in float32 against float64, and a short float32 optimisation."""
+    import numpy as np
+
+    threshold = optimize.Threshold(saved["threshold_m"])
+    settings = sweep.schedule_settings(saved["robust"]["times_s"], saved["robust"]["commands"])
+    drawn = jax.jit(jax.vmap(lambda i: sweep.draw(base, i)))(jnp.arange(256))
+
+    def cast(a):
+        return a.astype(jnp.float32) if jnp.issubdtype(a.dtype, jnp.floating) else a
+
+    misses = {}
+    for dtype, samples in (("float64", drawn), ("float32", jax.tree.map(cast, drawn))):
+        flown = base.replace(dtype=dtype)
+
+        def one(sample, flown=flown):
+            f = sweep.fly(flown, sample, settings=settings)
+            return optimize.threshold_miss(f.state["x"], f.state["y"], f.state["h"], threshold)
+
+        misses[dtype] = {k: np.asarray(v, np.float64) for k, v in jax.jit(jax.vmap(one))(samples).items()}
+    out = {f"max_difference_{k}_m": float(np.max(np.abs(misses["float32"][k] - misses["float64"][k])))
+           for k in ("cross", "height_error", "miss")}  # fmt: skip
+    out.update({f"p95_{d}_m": float(np.percentile(misses[d]["miss"], 95)) for d in misses})
+    t = time.perf_counter()
+    r = optimize.robust_schedule(base.replace(dtype="float32"), samples=64, threshold=threshold, max_iter=10, progress=False)
+    out["float32_optimisation"] = {"samples": 64, "status": r.status, "iterations": r.iterations,
+                                   "objective_first_m": float(r.history["objective"][0]), "objective_last_m": r.objective,
+                                   "seconds": time.perf_counter() - t}  # fmt: skip
+    return out
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--samples", type=int, default=256, help="training winds of the robust optimum")
@@ -65,9 +102,20 @@ def main(argv=None) -> dict:
     ap.add_argument("--max-iter", type=int, default=150)
     ap.add_argument("--out", type=Path, help="folder for the two judging sweeps (default: a temporary one)")
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--float32-only", action="store_true",
+                    help="only the float32 check, of the robust schedule in benchmarks/results/robust_approach.json")  # fmt: skip
     args = ap.parse_args(argv)
 
     base = sweep.load_sweep("robust_approach")
+    if args.float32_only:
+        import json
+
+        saved = json.loads((Path(__file__).parent / "results" / "robust_approach.json").read_text())
+        result = {"benchmark": "robust_approach_float32", "date": time.strftime("%Y-%m-%d"), "machine": _machine(),
+                  "jax": jax.__version__, **float32_accuracy(base, saved)}  # fmt: skip
+        print(result)
+        write_json(args.json, result)
+        return result
     threshold = optimize.threshold_of(base)
     print(f"threshold {threshold.distance:.1f} m from the start, aim height {threshold.height:g} m")
     result = {"benchmark": "robust_approach", "date": time.strftime("%Y-%m-%d"), "machine": _machine(),
