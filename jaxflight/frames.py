@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+import jax
 import jax.numpy as jnp
 
 from jaxflight._fastmath import atan2, sincos
@@ -179,6 +180,7 @@ def path_angles(velocity_body: Vector, body_to_ned: Callable[..., Vector]) -> Pa
     )  # fmt: skip
 
 
+@jax.jit  # one program per shape where it is called on arrays (plots, Tacview), not one per operation
 def body_euler_angles(psi, gamma, phi, alpha, beta) -> Vector:
     """The body's 3-2-1 Euler angles ``(phi, theta, psi)`` (rad) of a flight path: the wind axes
     Phi_w of the inertial velocity (course ``psi``, flight-path angle ``gamma``, bank ``phi``) and

@@ -286,3 +286,45 @@ def test_maneuvers_of_ones_own_start_and_fly_as_maneuver_1(histories):
     assert other[0] == m1[0]
     with pytest.raises(KeyError, match=r"unknown maneuver\(s\) \['nope'\]"):
         ex.run_maneuvers(s, ("maneuver_1", "nope"))
+
+
+def test_a_step_flown_longer_is_cut_to_its_length_and_keeps_only_its_own_problems():
+    """The step responses are flown as long as the maneuvers (one compiled program for both) and
+    cut to STEP_DURATION: the cut keeps the states up to it, and a problem met after it is none."""
+    from jaxflight import integrate
+    from jaxflight.autopilot import ClosedLoopResult
+    from jaxflight.study import _experiments as ex
+
+    n, keep, dt = 100, 40, 0.1
+    time = np.arange(n + 1) * dt
+    path = {"h": 3000.0 + time}
+    for status_time, kept in ((7.5, 3), (2.5, 3)):  # a problem at 7.5 s (after the cut at 4 s), at 2.5 s (before)
+        traj = integrate.Trajectory(time=time, state={"x": time * 2.0}, control={"u": time[:-1]},
+                                    status=np.int32(3), status_time=np.float64(status_time))  # fmt: skip
+        cut = ex._until(ClosedLoopResult(trajectory=traj, path=path, commands={"alpha": time * 0.0}), keep)
+        assert cut.time.shape == (keep + 1,) and cut.time[-1] == pytest.approx(4.0)
+        assert np.array_equal(cut.trajectory.state["x"], time[: keep + 1] * 2.0)
+        assert cut.trajectory.control["u"].shape == (keep,) and cut.path["h"].shape == (keep + 1,)
+        assert cut.commands["alpha"].shape == (keep + 1,)
+        if status_time > keep * dt:
+            assert int(cut.status) == 0 and np.isnan(cut.trajectory.status_time)
+        else:
+            assert int(cut.status) == kept and cut.trajectory.status_time == status_time
+
+
+@pytest.mark.slow
+def test_a_step_response_is_the_flight_of_its_own_length(histories):
+    """The study flies the alpha step for 65 s and keeps 12 s: the same as flying 12 s."""
+    from jaxflight.autopilot import fly_rigid_body, schedule
+    from jaxflight.study import _experiments as ex
+
+    s = ex.setup()
+    alpha = float(f16.air_data(s.rb_params, s.rb_trim.state).alpha)
+    sched = schedule(ex.STEP_DURATION, s.dt, alpha=[(0.0, alpha), (ex.STEP_TIME, ex.STEP_TARGETS["alpha"])], beta=0.0,
+                     phi=0.0, speed=200.0, thrust=float(f16.outputs(s.rb_params, s.rb_trim.state, s.rb_trim.controls).thrust))  # fmt: skip
+    direct = fly_rigid_body(s.rb_params, s.gains, s.rb_trim.state, sched, dt=s.dt)
+    kept = histories["alpha"]["rigid_body"]
+    assert kept.time.shape == direct.time.shape and kept.time[-1] == pytest.approx(ex.STEP_DURATION)
+    assert int(kept.status) == int(direct.status) == 0
+    for name in ("alpha", "V", "h", "x"):
+        np.testing.assert_allclose(getattr(kept.path, name), np.asarray(getattr(direct.path, name)), rtol=1e-10, atol=1e-9)

@@ -319,6 +319,7 @@ def _run(params, gains, initial, sched, wind, offset=None, *, model, dt, save_ev
     to every step's commands (a per-aircraft trim value under ``vmap`` while
     the per-step ``sched`` stays shared, instead of one copy per aircraft)."""
     loop, envelope, flight_path_at = _MODELS[model]
+    loop = jax.jit(loop)  # traced once, not once per RK4 stage
     n = sched.alpha.shape[0]
 
     def field(t, y, s):

@@ -21,6 +21,7 @@ y_c; each model holds its own altitude.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable
 
@@ -34,7 +35,9 @@ from jaxflight import point_mass as pm
 from jaxflight.study._catalogue import APPROACH_START, CROSSWIND, EXPERIMENTS, GLIDE_SLOPE_DEG, MANEUVERS, STEPS
 from jaxflight.wind import Wind
 from jaxflight.autopilot import (
+    ClosedLoopResult,
     Gains,
+    Schedule,
     fly_point_mass,
     fly_rigid_body,
     rigid_body_autopilot_state,
@@ -57,6 +60,9 @@ closed loops linearised at trim (:func:`stability_limit`): the maneuvers
 fly away from trim, where the fastest modes are a little faster."""
 
 
+_air_data, _outputs = jax.jit(f16.air_data), jax.jit(f16.outputs)  # one program each, not one per operation
+
+
 @dataclasses.dataclass
 class Setup:
     """Both models, their gains and trims, at one precision."""
@@ -77,9 +83,10 @@ class Setup:
     """rad: the rigid body's level-trim alpha at the paper's condition, the reference of
     :func:`scaled_alpha` (None: the condition is the paper's, and this is :attr:`rb_alpha`)."""
 
-    @property
+    @functools.cached_property
     def rb_alpha(self) -> float:
-        return float(f16.air_data(self.rb_params, self.rb_trim.state).alpha)
+        """rad: the rigid body's trim alpha."""
+        return float(_air_data(self.rb_params, self.rb_trim.state).alpha)
 
     def dynamic_pressure(self, altitude: float | None = None, airspeed: float | None = None) -> float:
         """Pa, in the rigid body's atmosphere, at ``altitude`` (m) and ``airspeed`` (m/s), by default the condition's."""
@@ -89,9 +96,10 @@ class Setup:
         v = self.airspeed if airspeed is None else airspeed
         return 0.5 * float(atmosphere.evaluate(self.rb_params.atmosphere, jnp.asarray(h, jnp.float64)).density) * v**2
 
-    @property
+    @functools.cached_property
     def rb_thrust(self) -> float:
-        return float(f16.outputs(self.rb_params, self.rb_trim.state, self.rb_trim.controls).thrust)
+        """N: the rigid body's trim thrust."""
+        return float(_outputs(self.rb_params, self.rb_trim.state, self.rb_trim.controls).thrust)
 
 
 def stability_limit(s: "Setup") -> tuple[float, complex]:
@@ -209,7 +217,8 @@ def _cast(tree, dtype):
 
 
 def _stack(items):
-    return jax.tree.map(lambda *a: jnp.stack(a), *items)
+    """The PyTrees ``items`` stacked on a new leading axis, in NumPy (on the host: no program compiled per shape)."""
+    return jax.tree.map(lambda *a: np.stack(a), *items)
 
 
 def _float64(tree):
@@ -268,20 +277,45 @@ STEP_RESPONSE = {"alpha": "alpha", "phi": "phi", "beta": "beta", "speed": "V", "
 """The FlightPath field that answers each step."""
 
 
+def _fly(s: Setup, model: str, scheds: Schedule, initial, ap, winds: Wind) -> ClosedLoopResult:
+    """A vmapped batch of closed-loop flights of ``model`` (``"rigid_body"`` or ``"point_mass"``),
+    everything per flight. The steps and the maneuvers both fly through here, the steps as long as
+    the maneuvers: five flights of MANEUVER_DURATION either way, so they share one compiled
+    program per model (flying costs a tenth of a second; compiling a second program ~10 s)."""
+    if model == "rigid_body":
+        fly, params = fly_rigid_body, s.rb_params
+    else:
+        fly, params = fly_point_mass, s.pm_params
+    run = jax.vmap(lambda sc, x, a, w: fly(params, s.gains, x, sc, autopilot=a, wind=w, dt=s.dt))
+    return run(scheds, initial, ap, winds)
+
+
+def _until(result: ClosedLoopResult, n_steps: int) -> ClosedLoopResult:
+    """The first ``n_steps`` steps of one flight's (NumPy) result, its status only if it arose by then."""
+    traj = result.trajectory
+    cut = lambda tree, n: jax.tree.map(lambda a: a[:n], tree)  # noqa: E731
+    late = not np.isnan(traj.status_time) and traj.status_time > traj.time[n_steps] + 1e-9
+    traj = traj.replace(time=traj.time[: n_steps + 1], state=cut(traj.state, n_steps + 1), control=cut(traj.control, n_steps),
+                        status=np.zeros_like(traj.status) if late else traj.status,
+                        status_time=np.full_like(traj.status_time, np.nan) if late else traj.status_time)  # fmt: skip
+    return ClosedLoopResult(trajectory=traj, path=cut(result.path, n_steps + 1), commands=cut(result.commands, n_steps + 1))
+
+
 def run_steps(s: Setup, names: tuple[str, ...]) -> dict:
-    """Step responses of both models (one vmapped batch per model)."""
+    """Step responses of both models (one vmapped batch per model, flown MANEUVER_DURATION and
+    kept for STEP_DURATION: see :func:`_fly`)."""
     if not names:
         return {}
     out = {name: {} for name in names}
+    calm = Wind.constant(*(jnp.zeros(len(names), s.dtype),) * 3)
+    start = {"rigid_body": (s.rb_trim.state, rigid_body_autopilot_state(s.gains, s.rb_trim.controls)),
+             "point_mass": (s.pm_trim.state, zero_autopilot_state(s.dtype))}  # fmt: skip
     for model in ("rigid_body", "point_mass"):
-        scheds = _stack([schedule(STEP_DURATION, s.dt, **_step_channels(s, n, model)) for n in names])
-        if model == "rigid_body":
-            run = jax.vmap(lambda sc: fly_rigid_body(s.rb_params, s.gains, s.rb_trim.state, sc, dt=s.dt))
-        else:
-            run = jax.vmap(lambda sc: fly_point_mass(s.pm_params, s.gains, s.pm_trim.state, sc, dt=s.dt))
-        result = _numpy(run(scheds))
+        scheds = _stack([schedule(MANEUVER_DURATION, s.dt, **_step_channels(s, n, model)) for n in names])
+        x, ap = (_stack([tree] * len(names)) for tree in start[model])
+        result = _numpy(_fly(s, model, scheds, x, ap, calm))
         for i, n in enumerate(names):
-            out[n][model] = jax.tree.map(lambda a: a[i], result)
+            out[n][model] = _until(jax.tree.map(lambda a: a[i], result), round(STEP_DURATION / s.dt))
     return out
 
 
@@ -379,8 +413,7 @@ def run_maneuvers(s: Setup, names: tuple[str, ...], commands: dict | None = None
     n_steps = round(MANEUVER_DURATION / s.dt)
     pm_scheds = _stack([schedule(MANEUVER_DURATION, s.dt, **i[0]) for i in inputs])
     winds = Wind.constant(*(jnp.asarray([i[5][k] for i in inputs], s.dtype) for k in range(3)))
-    pm_run = jax.vmap(lambda sc, x, a, w: fly_point_mass(s.pm_params, s.gains, x, sc, autopilot=a, wind=w, dt=s.dt))
-    pm_res = pm_run(pm_scheds, _stack([i[1] for i in inputs]), _stack([i[2] for i in inputs]), winds)
+    pm_res = _fly(s, "point_mass", pm_scheds, _stack([i[1] for i in inputs]), _stack([i[2] for i in inputs]), winds)
     # the rigid body: the point-mass model's bank command, its track as y_c;
     # its own altitude loop and speed law
     track_hold = jnp.asarray([i[6] for i in inputs], s.dtype)[:, None] * jnp.ones((1, n_steps), s.dtype)
@@ -388,8 +421,7 @@ def run_maneuvers(s: Setup, names: tuple[str, ...], commands: dict | None = None
         phi=pm_res.commands.phi[:, :n_steps], heading_hold=jnp.zeros_like(pm_scheds.heading_hold),
         track=pm_res.path.y[:, :n_steps], track_hold=track_hold, track_steer=jnp.zeros_like(track_hold),
     )  # fmt: skip
-    rb_run = jax.vmap(lambda sc, x, a, w: fly_rigid_body(s.rb_params, s.gains, x, sc, autopilot=a, wind=w, dt=s.dt))
-    rb_res = rb_run(rb_scheds, _stack([i[3] for i in inputs]), _stack([i[4] for i in inputs]), winds)
+    rb_res = _fly(s, "rigid_body", rb_scheds, _stack([i[3] for i in inputs]), _stack([i[4] for i in inputs]), winds)
     pm_np, rb_np = _numpy(pm_res), _numpy(rb_res)
     out = {}
     for k, n in enumerate(names):

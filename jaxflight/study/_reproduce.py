@@ -291,6 +291,31 @@ _LOOP_NOTE = (
 NOTES = {"paper": [*_TABLE1_NOTES, _LOOP_NOTE], "calibrated": [*_CALIBRATED_NOTES, *("  " + n for n in _TABLE1_NOTES), _LOOP_NOTE], "scheduled": [*_CALIBRATED_NOTES, *("  " + n for n in _TABLE1_NOTES), _LOOP_NOTE]}
 
 
+class _Background:
+    """``fn(*args, **kwargs)`` run in a daemon thread (an interrupt of the main thread is not held
+    up by it); :meth:`result` waits for it and returns its value or raises its exception."""
+
+    def __init__(self, fn, *args, **kwargs):
+        import threading
+
+        self._value, self._error = None, None
+
+        def target():
+            try:
+                self._value = fn(*args, **kwargs)
+            except BaseException as exc:  # handed to the caller by result()
+                self._error = exc
+
+        self._thread = threading.Thread(target=target, name="jaxflight-reproduce", daemon=True)
+        self._thread.start()
+
+    def result(self):
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._value
+
+
 def reproduce(out: str | os.PathLike = "jaxflight-results", only: tuple[str, ...] | None = None, dt: float = 0.01,
               float32: bool = False, progress: bool = True, tables: str = "calibrated") -> dict:  # fmt: skip
     """Run the experiments and write figures, ``metrics.json`` and ``report.md`` to ``out``.
@@ -351,7 +376,7 @@ def reproduce(out: str | os.PathLike = "jaxflight-results", only: tuple[str, ...
               *(["maneuvers"] if set(names) & set(ex.MANEUVERS) else []), "figures", "report"]  # fmt: skip
     maneuvers = tuple(n for n in names if n in ex.MANEUVERS)
     if maneuvers and tables != "paper":
-        stages.insert(-2, "maneuvers with Table 1")
+        stages[-2] = "maneuvers with Table 1, and figures"
     try:
         from tqdm import tqdm
 
@@ -367,10 +392,12 @@ def reproduce(out: str | os.PathLike = "jaxflight-results", only: tuple[str, ...
         note.started = False
         results = ex.run(names, dt=dt, float32=float32, progress=note, tables=tables)
         paper_tables = None
-        if maneuvers and tables != "paper":
-            note("maneuvers with the paper's Table 1")
-            paper_tables = ex.run(maneuvers, dt=dt, float32=float32, tables="paper")
-        note("figures")
+        if not (maneuvers and tables != "paper"):
+            note("figures")
+        else:
+            note("maneuvers with the paper's Table 1, and the figures beside them")
+            # mostly XLA compilation, which leaves the interpreter free: the figures are drawn meanwhile
+            paper_tables = _Background(ex.run, maneuvers, dt=dt, float32=float32, tables="paper")
         figures: dict[str, list[str]] = {}
         dtype = "float32" if float32 else "float64"
         pm_tables = {"paper": "Table 1 as printed", "scheduled": "the shipped calibration, scheduled by altitude and airspeed"}.get(
@@ -390,6 +417,8 @@ def reproduce(out: str | os.PathLike = "jaxflight-results", only: tuple[str, ...
             crosswind = _plots.caption(pm_tables, dtype, dt, f"{ex.CROSSWIND:g} m/s steady crosswind from the east")
             figures["approaches"] = _plots.approaches(staging, results, crosswind)
         replays = write_replays(staging / "tacview", results)
+        if paper_tables is not None:
+            paper_tables = paper_tables.result()
         note("report")
         metrics = compute_metrics(results)
         if paper_tables is not None:
