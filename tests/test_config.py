@@ -53,7 +53,7 @@ def test_float64_functions_refuse_in_32_bit_mode_before_compiling(tmp_path):
         import logging, pathlib
         import jax
         jax.config.update("jax_enable_x64", False)  # whatever the environment says
-        from jaxflight import study
+        from jaxflight import optimize, study, sweep
         from jaxflight.autopilot._tune import tune_and_save
 
         compiled = []
@@ -67,6 +67,7 @@ def test_float64_functions_refuse_in_32_bit_mode_before_compiling(tmp_path):
             "reproduce": lambda: study.reproduce("out", only=("engine",), progress=False),
             "reproduce float32": lambda: study.reproduce("out", only=("engine",), float32=True, progress=False),
             "tune_and_save": lambda: tune_and_save("gains.json", iterations=1),
+            "robust_schedule": lambda: optimize.robust_schedule(sweep.load_sweep("robust_approach"), samples=2, progress=False),
         }
         for name, call in calls.items():
             try:

@@ -197,7 +197,8 @@ def test_the_command_refuses_options_that_do_not_apply(tmp_path, capsys):
     assert cli.main(["optimize", "bryson", "--out", str(tmp_path / "b"), "--samples", "8"]) == 2
     assert "only apply to robust-approach" in capsys.readouterr().err
     assert cli.main(["optimize", "robust-approach", "--out", str(tmp_path / "c"), "--sweep", "maneuver3_random_winds"]) == 2
-    assert "kind = \"schedule\"" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "maneuver3_random_winds: the robust approach needs a point-mass sweep" in err and "kind = \"schedule\"" in err
 
 
 @pytest.mark.slow

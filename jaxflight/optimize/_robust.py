@@ -96,17 +96,21 @@ def threshold_miss(x, y, h, threshold: Threshold) -> dict:
     return {"cross": y_at, "height_error": dh, "miss": jnp.sqrt(y_at * y_at + dh * dh), "crossed": crossed}
 
 
-def _check_sweep(sweep) -> None:
+def check_kind(sweep, source: str = "the robust schedule") -> None:
+    """``ValueError`` unless ``sweep`` is a point-mass schedule sweep (``source``: what the message
+    names, e.g. the sweep file)."""
     if (sweep.model, sweep.maneuver) != ("point_mass", "schedule"):
         raise ValueError(
-            f"the robust schedule needs a point-mass sweep with [maneuver] kind = \"schedule\", got model {sweep.model!r}, "
-            f"kind {sweep.maneuver!r}"
+            f"{source} needs a point-mass sweep, [sweep] model = \"point_mass\" with [maneuver] kind = \"schedule\"; "
+            f"got model {sweep.model!r}, kind {sweep.maneuver!r}"
         )
-    if sweep.dtype == "float64" and not jax.config.jax_enable_x64:
-        raise ValueError(
-            "this sweep computes in float64 but JAX is in 32-bit mode: call jax.config.update('jax_enable_x64', True) "
-            "first, or use sweep.replace(dtype='float32')"
-        )
+
+
+def _check_sweep(sweep) -> None:
+    from jaxflight.sweep import check_dtype
+
+    check_kind(sweep)
+    check_dtype(sweep)
 
 
 def _track(sweep) -> float:
@@ -364,17 +368,19 @@ def robust_schedule(
 
         bar = tqdm(total=max_iter, initial=it, desc="robust schedule", unit="it", leave=False)
     status = "iteration_limit"
-    last = theta
+    last, last_it = theta, None
     while it < max_iter:
         v, gnorm = float(value), float(optax.tree.norm(grad))
         if not (math.isfinite(v) and math.isfinite(gnorm) and bool(jnp.all(jnp.isfinite(theta)))):
-            status, theta = "nonfinite", last  # the last finite iterate is kept
+            status = "nonfinite"
+            if last_it is not None:  # the last finite iterate is kept, with the iterations that reached it
+                theta, it = last, last_it
             break
         history["objective"][it], history["gradient_norm"][it] = v, gnorm  # at theta, before its step
         if gnorm < gradient_tol or (it >= STALL_WINDOW and history["objective"][it - STALL_WINDOW] - v <= rtol * abs(v)):
             status = "converged"
             break
-        last = theta
+        last, last_it = theta, it
         theta, state, value, grad = iterate(theta, state, value, grad, drawn)
         it += 1
         if bar is not None:
@@ -389,7 +395,7 @@ def robust_schedule(
     value = float(value)
     offsets = np.asarray(offsets, np.float64)
     commands = {f: tuple([0.0] + [float(v) for v in offsets[k]]) for k, f in enumerate(bounds)}
-    n = it + (status == "converged")
+    n = it + (status == "converged" or (status == "nonfinite" and last_it is not None))  # the history's length
     result = RobustSchedule(
         times=knots, commands=commands, objective=value, status=status, iterations=it,
         history={k: v[:n] for k, v in history.items()}, training=miss_statistics(jax.device_get(final)),

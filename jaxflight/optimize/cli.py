@@ -83,10 +83,10 @@ def _check(args) -> None:
                              "flown at the sweep file's dt)")  # fmt: skip
         from jaxflight.sweep import load_sweep
 
+        from jaxflight.optimize._robust import check_kind
+
         args.base = load_sweep(args.sweep or "robust_approach")
-        if (args.base.model, args.base.maneuver) != ("point_mass", "schedule"):
-            raise ValueError(f"{args.sweep}: the robust approach needs [sweep] model = \"point_mass\" and [maneuver] "
-                             f"kind = \"schedule\", got {args.base.model!r} and {args.base.maneuver!r}")  # fmt: skip
+        check_kind(args.base, f"{args.sweep or 'robust_approach'}: the robust approach")  # the command sets float64 itself
         return
     if robust:
         raise ValueError(f"{', '.join(robust)} only apply to robust-approach")

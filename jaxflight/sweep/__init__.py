@@ -21,7 +21,7 @@ from jaxflight import _lazy
 
 __all__ = [
     "Distribution", "Flight", "Plan", "Results", "Sample", "Sweep", "SweepConfigError", "SweepFolderError", "Timing",
-    "Turbulence", "draw", "examples", "fly", "load", "load_sweep", "parse_sweep", "plan", "register_task", "replay", "run",
+    "Turbulence", "check_dtype", "draw", "examples", "fly", "load", "load_sweep", "parse_sweep", "plan", "register_task", "replay", "run",
     "schedule_settings", "summarize", "task_names", "worst_samples", "write_worst_acmi",
 ]  # fmt: skip
 
@@ -32,7 +32,7 @@ __getattr__, __dir__ = _lazy.attach(
         "jaxflight.sweep._config": ("Distribution", "Sweep", "SweepConfigError", "Turbulence", "examples", "load_sweep",
                                     "parse_sweep"),
         "jaxflight.sweep._replay": ("replay", "worst_samples", "write_worst_acmi"),
-        "jaxflight.sweep._run": ("Plan", "draw", "fly", "plan", "run"),
+        "jaxflight.sweep._run": ("Plan", "check_dtype", "draw", "fly", "plan", "run"),
         "jaxflight.sweep._point_mass": ("schedule_settings",),
         "jaxflight.sweep._store": ("Results", "SweepFolderError", "load"),
         "jaxflight.sweep._summary": ("summarize",),

@@ -20,7 +20,7 @@ import numpy as np
 
 from jaxflight.sweep import _store
 from jaxflight.sweep._config import Sweep
-from jaxflight.sweep._run import _check_dtype, _timing, draw
+from jaxflight.sweep._run import _timing, check_dtype, draw
 from jaxflight.sweep._tasks import Flight, get_task
 
 WORST = 5
@@ -41,7 +41,7 @@ def replay(sweep: Sweep, indices) -> Flight:
         status. They are the flights the sweep stored, to round-off (a batch of another size
         may vectorise differently).
     """
-    _check_dtype(sweep)
+    check_dtype(sweep)
     rows = np.asarray(indices)
     if rows.ndim != 1 or rows.size == 0 or not np.issubdtype(rows.dtype, np.integer):
         raise ValueError(f"indices must be a non-empty 1-D sequence of sample indices (integers), got {np.asarray(indices)!r}")

@@ -261,11 +261,13 @@ class Plan:
         return "\n".join(lines)
 
 
-def _check_dtype(sweep: Sweep) -> None:
+def check_dtype(sweep: Sweep) -> None:
+    """``ValueError`` if ``sweep`` computes in float64 while JAX is in 32-bit mode (what to do
+    instead is in the message); a library function never switches JAX's precision itself."""
     if sweep.dtype == "float64" and not jax.config.jax_enable_x64:
         raise ValueError(
             "this sweep computes in float64 but JAX is in 32-bit mode: call jax.config.update('jax_enable_x64', True) "
-            "first, or use sweep.replace(dtype='float32') (--float32)"
+            "first, or use sweep.replace(dtype='float32') (--float32 on the command line)"
         )
 
 
@@ -362,7 +364,7 @@ def run(sweep: Sweep, out: str | Path, *, resume: bool = False, progress: Progre
     sweep's results without ``resume``) raises
     :class:`~jaxflight.sweep.SweepFolderError` before anything is written.
     """
-    _check_dtype(sweep)
+    check_dtype(sweep)
     out = Path(out)
     writer = jax.process_index() == 0
     spec = manifest(sweep)
