@@ -23,6 +23,7 @@ Euclidean norm (m).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import io
 import math
 import os
@@ -245,6 +246,55 @@ def miss_statistics(misses: dict) -> dict:
     }  # fmt: skip
 
 
+@functools.lru_cache(maxsize=4)
+def _programs(train, knots: tuple, bounds: tuple, spread: float, regularization: float, threshold: Threshold, several: bool):
+    """(solver, value_and_grad, iterate, draw) of one optimisation set-up: jitted, and kept, so that
+    a second :func:`robust_schedule` of the same set-up (a resumed or repeated run) compiles nothing."""
+    import optax
+
+    from jaxflight import sweep as sw
+
+    bounds = dict(bounds)
+    dtype = jnp.dtype(train.dtype)
+    scale = jnp.asarray([bounds[f] for f in bounds], dtype)[:, None]
+    tables = _tables(train)
+
+    def misses(theta, drawn):
+        offsets = scale * jnp.tanh(theta)
+        values = jnp.concatenate([jnp.zeros((len(bounds), 1), dtype), offsets], axis=1)
+        settings = sw.schedule_settings(knots, dict(zip(bounds, values)), tables=tables)
+
+        def one(sample):
+            f = sw.fly(train, sample, settings=settings, checkpoint="auto")
+            return threshold_miss(f.state["x"], f.state["y"], f.state["h"], threshold)
+
+        return jax.vmap(one)(drawn), offsets
+
+    def evaluate(theta, drawn):
+        m, offsets = misses(theta, drawn)
+        smooth = jnp.sqrt(m["miss"] ** 2 + SMOOTHING**2) - SMOOTHING
+        value = jnp.mean(smooth)
+        if several:
+            value = value + spread * jnp.std(smooth)
+        return value + regularization * jnp.mean((offsets / scale) ** 2), (m, offsets)
+
+    def objective(theta, drawn):
+        return evaluate(theta, drawn)[0]
+
+    solver = optax.lbfgs()
+    value_and_grad = jax.jit(jax.value_and_grad(evaluate, has_aux=True))
+
+    @jax.jit
+    def iterate(theta, state, value, grad, drawn):
+        fn = lambda th: objective(th, drawn)  # noqa: E731
+        updates, state = solver.update(grad, state, theta, value=value, grad=grad, value_fn=fn)
+        # the line search keeps the value and gradient of the point it accepts: the next iteration's
+        return optax.apply_updates(theta, updates), state, optax.tree.get(state, "value"), optax.tree.get(state, "grad")
+
+    draw = jax.jit(jax.vmap(lambda i: sw.draw(train, i)))
+    return solver, value_and_grad, iterate, draw
+
+
 def robust_schedule(
     sweep,
     *,
@@ -293,8 +343,6 @@ def robust_schedule(
     """
     import optax
 
-    from jaxflight import sweep as sw
-
     _check_sweep(sweep)
     bounds = dict(DEFAULT_BOUNDS if bounds is None else bounds)
     unknown = set(bounds) - set(DEFAULT_BOUNDS)
@@ -313,43 +361,10 @@ def robust_schedule(
     train = sweep.replace(seed=seed)
     indices = np.array([-1]) if nominal else np.arange(samples)
     dtype = jnp.dtype(sweep.dtype)
-    scale = jnp.asarray([bounds[f] for f in bounds], dtype)[:, None]
-    tables = _tables(sweep)
-
-    def misses(theta, drawn):
-        offsets = scale * jnp.tanh(theta)
-        values = jnp.concatenate([jnp.zeros((len(bounds), 1), dtype), offsets], axis=1)
-        settings = sw.schedule_settings(knots, dict(zip(bounds, values)), tables=tables)
-
-        def one(sample):
-            f = sw.fly(train, sample, settings=settings, checkpoint="auto")
-            return threshold_miss(f.state["x"], f.state["y"], f.state["h"], threshold)
-
-        return jax.vmap(one)(drawn), offsets
-
-    def evaluate(theta, drawn):
-        m, offsets = misses(theta, drawn)
-        smooth = jnp.sqrt(m["miss"] ** 2 + SMOOTHING**2) - SMOOTHING
-        value = jnp.mean(smooth)
-        if indices.size > 1:
-            value = value + spread * jnp.std(smooth)
-        return value + regularization * jnp.mean((offsets / scale) ** 2), (m, offsets)
-
-    def objective(theta, drawn):
-        return evaluate(theta, drawn)[0]
-
-    solver = optax.lbfgs()
-    value_and_grad = jax.jit(jax.value_and_grad(evaluate, has_aux=True))
-
-    @jax.jit
-    def iterate(theta, state, value, grad, drawn):
-        fn = lambda th: objective(th, drawn)  # noqa: E731
-        updates, state = solver.update(grad, state, theta, value=value, grad=grad, value_fn=fn)
-        # the line search keeps the value and gradient of the point it accepts: the next iteration's
-        return optax.apply_updates(theta, updates), state, optax.tree.get(state, "value"), optax.tree.get(state, "grad")
-
+    solver, value_and_grad, iterate, draw = _programs(train, knots, tuple(bounds.items()), float(spread), float(regularization),
+                                                      threshold, bool(indices.size > 1))  # fmt: skip
     t0 = time.perf_counter()
-    drawn = jax.jit(jax.vmap(lambda i: sw.draw(train, i)))(jnp.asarray(indices))
+    drawn = draw(jnp.asarray(indices))
     theta = jnp.zeros((len(bounds), len(knots) - 1), dtype)
     state = solver.init(theta)
     history = {"objective": np.full(max_iter, np.nan), "gradient_norm": np.full(max_iter, np.nan)}
@@ -399,7 +414,7 @@ def robust_schedule(
     result = RobustSchedule(
         times=knots, commands=commands, objective=value, status=status, iterations=it,
         history={k: v[:n] for k, v in history.items()}, training=miss_statistics(jax.device_get(final)),
-        samples=tuple(int(i) for i in indices), seed=seed, spread=float(spread), threshold=threshold, tables=tables,
+        samples=tuple(int(i) for i in indices), seed=seed, spread=float(spread), threshold=threshold, tables=_tables(sweep),
         seconds=time.perf_counter() - t0, bounds=bounds,
     )  # fmt: skip
     if path is not None and path.exists():
