@@ -4,8 +4,9 @@ What is measured (one process, float64, BFGS Hessians as the command uses):
 * the minimum-time heading reversal and climb at a transcription given on the command line:
   first call (compilation included), iterations, time per iteration, the horizon, the
   constraint violation;
-* the rigid body flying each optimum (optimize.fly_rigid_body): largest horizontal and vertical
-  distance from the optimal path, terminal residuals of both, peak load factor and deflections;
+* the rigid body flying each optimum (optimize.fly_rigid_body), with the outer loop that follows
+  the optimal path and on the commands alone: largest horizontal and vertical distance from the
+  optimal path, the lag behind it, terminal residuals of both, peak load factor and deflections;
 * the cost of derivatives of the reversal's segments: one forward evaluation, the forward-mode
   Jacobians (what a BFGS iteration needs) and the Jacobians with exact Hessians.
 
@@ -43,25 +44,30 @@ def run(name: str, intervals: int, substeps: int, segments: int | None = None) -
     t = time.perf_counter()
     sol = optimize.solve(problem, guess, data, options=options, progress=False)
     wall = time.perf_counter() - t
-    flight = optimize.fly_rigid_body(problem, sol, data)
+    flights = {}
+    for label, guidance in (("guided", optimize.PathGuidance()), ("unguided", None)):
+        t_fly = time.perf_counter()
+        flights[label] = optimize.fly_rigid_body(problem, sol, data, guidance=guidance), time.perf_counter() - t_fly
     steps = intervals * substeps
     record = {
         "problem": problem.name, "intervals": intervals, "segments": segments, "substeps": substeps, "rk4_steps": steps,
         "rk4_dt_s": sol.horizon / steps, "status": sol.status.name.lower(), "iterations": sol.iterations,
         "horizon_s": sol.horizon, "max_violation": sol.max_violation, "optimality": sol.optimality,
         "first_call_s": wall, "seconds_per_iteration_incl_compile": wall / max(sol.iterations, 1),
-        "rigid_body": {
-            "status": flight.status, "max_horizontal_distance_m": flight.max_horizontal_distance,
+        # the rigid body with the outer loop on the optimal path (the default), and on the commands alone
+        **{("rigid_body" if label == "guided" else "rigid_body_unguided"): {
+            "status": flight.status, "lag_s": flight.lag, "max_horizontal_distance_m": flight.max_horizontal_distance,
             "max_vertical_distance_m": flight.max_vertical_distance, "peak_load_factor_g": flight.peak_load_factor,
-            "peak_surfaces_deg": np.degrees(flight.peak_surfaces).tolist(),
+            "peak_surfaces_deg": np.degrees(flight.peak_surfaces).tolist(), "first_call_s": seconds,
             "terminal": {n: [float(a), float(b)] for n, a, b in zip(flight.terminal_names, flight.terminal_point_mass,
                                                                     flight.terminal_rigid_body)},
-        },
+        } for label, (flight, seconds) in flights.items()},
     }  # fmt: skip
     print(f"{problem.name}, {intervals} intervals x {substeps} RK4 steps ({steps} steps, dt {record['rk4_dt_s']:.4f} s), "
           f"{segments} segments: {record['status']} in {sol.iterations} iterations, horizon {sol.horizon:.4f} s, "
           f"violation {sol.max_violation:.1e}, {wall:.1f} s with compilation")  # fmt: skip
-    print("  " + flight.summary().replace("\n", "\n  "))
+    for label, (flight, _) in flights.items():
+        print(f"  {label}: " + flight.summary().replace("\n", "\n  "))
     return record, (problem, data, guess)
 
 

@@ -48,7 +48,7 @@ def test_the_heading_reversal_converges_within_its_bounds(reversal):
 def test_the_rigid_body_flies_the_optimal_reversal(reversal):
     _, out = reversal
     flight = json.loads((out / "rigid_body.json").read_text())
-    assert flight["status"] == "ok"
+    assert flight["status"] == "ok" and flight["guided"] and abs(flight["lag_s"]) < 1.0, flight
     assert flight["max_horizontal_distance_m"] < 50.0 and flight["max_vertical_distance_m"] < 30.0, flight
     assert flight["peak_load_factor_g"] < 7.5  # the point mass held 7 g
     assert flight["terminal"]["psi (rad)"]["rigid_body"] == pytest.approx(0.0, abs=np.radians(1.8))  # 1 % of the reversal
@@ -173,3 +173,59 @@ def test_a_problem_file_solves_from_the_command_line(tmp_path):
     with np.load(out / "solution.npz") as f:
         np.testing.assert_allclose(f["states"][0, [0, 5]], [220.0, 5000.0], rtol=1e-12)
     assert (out / "rigid_body.json").exists() and (out / "trajectory.acmi").exists()
+
+
+# --------------------------------------------------------------------------- path guidance
+
+
+def test_the_path_guidance_steers_back_onto_the_path():
+    """The guidance's corrections against the geometry of a straight, level path north at 3,000 m:
+    an aircraft below it pitches up by m omega^2 e / (q S C_L_alpha); one to its left banks right by
+    omega^2 e / (lift per unit mass), left instead under negative lift (a push-over); the path
+    parameter runs at the aircraft's own speed along the path, slower while the path's point is
+    ahead of it."""
+    from types import SimpleNamespace
+
+    import jax
+    import jax.numpy as jnp
+
+    from jaxflight import atmosphere, autopilot, f16
+    from jaxflight.optimize import _rigid_body as rbf
+
+    params = f16.default_params(jnp.float64)
+    gains = autopilot.default_gains(jnp.float64)
+    trim = f16.trim(params, V0, 3000.0)
+    alpha0 = float(f16.air_data(params, trim.state).alpha)
+    t = np.linspace(0.0, 10.0, 41)
+    states = np.zeros((t.size, 10))
+    states[:, 0], states[:, 3], states[:, 5], states[:, 6] = V0, V0 * t, 3000.0, alpha0
+    controls = np.stack([np.full(t.size, alpha0), np.zeros(t.size)], axis=1)
+    reference = rbf._reference(SimpleNamespace(time=t, states=states, controls=controls), G)
+    np.testing.assert_allclose(reference["lift"], G, rtol=1e-12)  # level flight: 1 g of lift
+    guidance = rbf.PathGuidance(omega=0.5, zeta=0.8, k_sigma=1.0)
+    base = jax.tree.map(lambda a: jnp.asarray(a[0]), autopilot.schedule(0.01, 0.01, alpha=0.0, beta=0.0, phi=0.0, speed_hold=0.0,
+                                                                        thrust=1e4))  # fmt: skip
+    field = jax.jit(rbf._guided_field, static_argnums=2)
+
+    def at(dx=0.0, dy=0.0, dh=0.0, ref=reference):
+        x = trim.state.replace(x=jnp.asarray(2.0 * V0 + dx), y=jnp.asarray(dy), h=jnp.asarray(3000.0 + dh))
+        ap = autopilot.rigid_body_autopilot_state(gains, trim.controls)
+        (_, d_sigma), commands = field(params, gains, guidance, ref, base, 2.0, (autopilot.ClosedLoopState(x, ap), 2.0))
+        return float(commands.alpha) - alpha0, float(commands.phi), float(d_sigma)
+
+    d_alpha, d_bank, d_sigma = at()
+    assert abs(d_alpha) < 1e-9 and abs(d_bank) < 1e-9 and d_sigma == pytest.approx(1.0, abs=1e-9)
+    rho = float(atmosphere.stevens_lewis(jnp.asarray(2980.0)).density)
+    d_alpha, d_bank, _ = at(dh=-20.0)
+    expected = float(params.mass) * 0.5**2 * 20.0 / (0.5 * rho * V0**2 * float(params.wing_area) * rbf.LIFT_SLOPE)
+    assert d_alpha == pytest.approx(expected, rel=1e-6) and abs(d_bank) < 1e-9
+    _, d_bank, _ = at(dy=-5.0)
+    assert d_bank == pytest.approx(0.5**2 * 5.0 / G, rel=1e-6)  # the path is to the right: bank right
+    pushing = dict(reference, lift=-reference["lift"])
+    _, d_bank, _ = at(dy=-5.0, ref=pushing)
+    assert d_bank == pytest.approx(-(0.5**2) * 5.0 / G, rel=1e-6)  # negative lift: bank left to move right
+    assert at(dy=-50.0)[1] == guidance.max_bank and at(dh=-500.0)[0] == guidance.max_alpha  # the limits
+    _, _, d_sigma = at(dx=-50.0)
+    assert d_sigma == pytest.approx(1.0 - 50.0 / V0, rel=1e-9)  # the path's point is ahead: it waits
+    with pytest.raises(ValueError, match="PathGuidance.omega must be a positive number"):
+        rbf.PathGuidance(omega=-1.0)

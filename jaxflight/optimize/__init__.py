@@ -10,8 +10,9 @@ pure-JAX interior-point method.
         becomes, and the RK4 integration of one shooting segment.
     problems: built-in problems (Bryson's minimum time to climb; the F-16's minimum-time
         heading reversal and climb with the paper's point-mass model).
-    fly_rigid_body / RigidBodyFlight: an F-16 problem's optimal schedule flown by the rigid-body
-        F-16 under the autopilots, against the optimal path.
+    fly_rigid_body / RigidBodyFlight / PathGuidance: an F-16 problem's optimal schedule flown by
+        the rigid-body F-16 under the autopilots, with an outer loop that follows the optimal
+        path, against that path.
     robust_schedule / judge_schedule / RobustSchedule / Threshold / threshold_miss / threshold_of /
         miss_statistics: one open-loop command schedule optimised over a batch of a sweep's winds
         (the robust approach), judged on fresh winds by the sweep runner.
@@ -22,7 +23,7 @@ pure-JAX interior-point method.
 from jaxflight import _lazy
 
 __all__ = [
-    "Options", "Problem", "ProblemFile", "ProblemFileError", "RigidBodyFlight", "RobustSchedule", "Solution", "SolveStatus",
+    "Options", "PathGuidance", "Problem", "ProblemFile", "ProblemFileError", "RigidBodyFlight", "RobustSchedule", "Solution", "SolveStatus",
     "Threshold", "Transcription", "build_problem", "fly_rigid_body", "guess_linear", "judge_schedule", "load_problem",
     "miss_statistics", "parse_problem", "problem_examples", "problems", "robust_schedule", "segment_rollout", "solve",
     "solve_batch", "threshold_miss", "threshold_of", "transcribe",
@@ -37,7 +38,7 @@ __getattr__, __dir__ = _lazy.attach(
         "jaxflight.optimize._file": ("ProblemFile", "ProblemFileError", "build_problem", "load_problem", "parse_problem",
                                       "problem_examples"),
         "jaxflight.optimize._problem": ("Problem", "Transcription", "segment_rollout", "transcribe"),
-        "jaxflight.optimize._rigid_body": ("RigidBodyFlight", "fly_rigid_body"),
+        "jaxflight.optimize._rigid_body": ("PathGuidance", "RigidBodyFlight", "fly_rigid_body"),
         "jaxflight.optimize._robust": ("RobustSchedule", "Threshold", "judge_schedule", "miss_statistics", "robust_schedule",
                                        "threshold_miss", "threshold_of"),
         "jaxflight.optimize._solver": ("Options", "SolveStatus"),

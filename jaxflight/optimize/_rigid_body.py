@@ -4,19 +4,145 @@ The optimum of an F-16 problem (:func:`jaxflight.optimize.problems.f16_heading_r
 :func:`~jaxflight.optimize.problems.f16_min_time_climb`) is a schedule of the point-mass model's
 alpha and bank commands, coordinated, at full afterburner. :func:`fly_rigid_body` gives the same
 schedule to the rigid-body F-16 under the autopilots of the comparison study
-(:func:`jaxflight.autopilot.fly_rigid_body`: alpha, zero-sideslip and bank loops, throttle 1), from its own
-trim at the problem's initial condition, and measures how far it flies from the optimal path.
+(:func:`jaxflight.autopilot.rigid_body_vector_field`: alpha, zero-sideslip and bank loops,
+throttle 1), from its own trim at the problem's initial condition, and measures how far it flies
+from the optimal path.
+
+Flown on its commands alone, a path drifts: open loop in position, a small difference in lift
+(at 300 m/s, 0.004 rad of alpha is 0.2 g) integrates into hundreds of metres. So by default an
+outer loop follows the optimal path (:class:`PathGuidance`). It follows the path, not the
+clock: both models fly at full afterburner, so a rigid body with more drag than the point mass
+falls behind, and nothing can make it catch up. A path parameter sigma (s, the optimal path's
+own time) tracks the point of the path beside the aircraft,
+
+    dsigma/dt = (v . u_ref(sigma) - k_sigma (p_ref(sigma) - p) . u_ref(sigma)) / V_ref(sigma),
+
+the commands are the optimal schedule's at sigma (the feed-forward), and the position and
+velocity-direction errors across the path ask for an acceleration,
+
+    a_c = omega^2 e_perp + 2 zeta omega (|v| u_ref - v)_perp                    (m/s^2),
+
+which is turned into corrections of the two commands: along the lift, alpha_c += m a_lift /
+(q S C_L_alpha); across it, phi_c += a_side / (the optimal path's lift per unit mass, signed:
+a push-over's negative lift moves the aircraft the other way, and near zero lift a bank does
+nothing, so there the correction fades out). The
+flight ends where sigma reaches the horizon; how much later than the optimal horizon is the
+rigid body's lag (:attr:`RigidBodyFlight.lag`), and its distances from the path are taken at the
+matched points (sigma(t), not t).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxflight.frames import body_euler_angles
+from jaxflight.frames import Euler321, body_euler_angles, path_angles
+
+LIFT_SLOPE = 3.6
+"""1/rad: the rigid-body F-16's dC_L/dalpha at zero surface deflections from -2 to 15 deg of
+alpha (the Stevens & Lewis tables: C_L 0.100 at 0 deg, 1.041 at 15 deg), the guidance's
+conversion of a lift acceleration into alpha."""
+
+MAX_LAG = 0.25
+"""The longest a guided flight may take beyond the optimal horizon, as a fraction of it."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PathGuidance:
+    """The outer loop that makes the rigid body follow the optimal path (see the module docstring).
+
+    Attributes:
+        omega: natural frequency of the response of the error across the path (rad/s).
+        zeta: its damping ratio.
+        k_sigma: gain (1/s) that moves the path parameter onto the point beside the aircraft.
+        max_alpha: the largest alpha correction (rad).
+        max_bank: the largest bank correction (rad).
+        min_lift: the lift per unit mass (m/s^2) below which the bank correction fades out
+            (a_side lift / max(lift^2, min_lift^2)): near zero lift a bank moves nothing sideways.
+    """
+
+    omega: float = 0.6
+    zeta: float = 0.9
+    k_sigma: float = 1.0
+    max_alpha: float = 0.05
+    max_bank: float = 0.35
+    min_lift: float = 4.9
+
+    def __post_init__(self):
+        for name in ("omega", "zeta", "k_sigma", "max_alpha", "max_bank", "min_lift"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (np.isfinite(value) and value > 0):
+                raise ValueError(f"PathGuidance.{name} must be a positive number, got {value!r}")
+
+
+def _reference(solution, g: float) -> dict:
+    """The optimal path at its nodes for the guidance: time (s), NED position (m), NED velocity
+    (m/s), the lift acceleration (m/s^2: the specific force along the wind axes' -z, from the
+    velocity's differences; negative in a push-over) and the controls (rad)."""
+    t = np.asarray(solution.time, float)
+    x = np.asarray(solution.states, float)
+    V, gamma, psi = x[:, 0], x[:, 1], x[:, 2]
+    vel = np.stack([V * np.cos(gamma) * np.cos(psi), V * np.cos(gamma) * np.sin(psi), -V * np.sin(gamma)], axis=1)
+    pos = np.stack([x[:, 3], x[:, 4], -x[:, 5]], axis=1)
+    force = np.gradient(vel, t, axis=0) - np.array([0.0, 0.0, g])
+    phi = x[:, 8]
+    up = -np.stack([np.cos(phi) * np.sin(gamma) * np.cos(psi) + np.sin(phi) * np.sin(psi),
+                    np.cos(phi) * np.sin(gamma) * np.sin(psi) - np.sin(phi) * np.cos(psi),
+                    np.cos(phi) * np.cos(gamma)], axis=1)  # fmt: skip  # -z of the wind axes (phi, gamma, psi), NED
+    return {"time": t, "position": pos, "velocity": vel, "lift": np.sum(force * up, axis=1),
+            "controls": np.asarray(solution.controls, float)}  # fmt: skip
+
+
+def _guided_field(params, gains, guidance: PathGuidance, reference: dict, base, t, y):
+    """The closed loop of :func:`jaxflight.autopilot.rigid_body_vector_field` under the guidance:
+    ``((d state, d sigma), commands)`` for ``y = (ClosedLoopState, sigma)``; ``base`` is the
+    schedule of scalars whose alpha and bank the guidance sets."""
+    from jaxflight import autopilot, f16
+
+    state, sigma = y
+    x = state.aircraft
+    sig = jnp.clip(sigma, reference["time"][0], reference["time"][-1])
+    at = lambda a: jnp.interp(sig, reference["time"], a)  # noqa: E731
+    rot = Euler321.of(x.phi, x.theta, x.psi)
+    velocity = jnp.stack(rot.to_ned(x.u, x.v, x.w))
+    v_ref = jnp.stack([at(reference["velocity"][:, i]) for i in range(3)])
+    speed_ref = jnp.sqrt(v_ref @ v_ref)
+    unit = v_ref / speed_ref
+    error = jnp.stack([at(reference["position"][:, i]) for i in range(3)]) - jnp.stack([x.x, x.y, -x.h])
+    along = error @ unit
+    d_sigma = (velocity @ unit - guidance.k_sigma * along) / speed_ref
+    rate = jnp.sqrt(velocity @ velocity) * unit - velocity
+    demand = guidance.omega**2 * (error - along * unit) + 2.0 * guidance.zeta * guidance.omega * (rate - (rate @ unit) * unit)
+    axes = path_angles((x.u, x.v, x.w), rot.to_ned).wind_axes
+    up = -jnp.stack(axes.to_ned(0.0, 0.0, 1.0))  # the lift's direction
+    side = jnp.stack(axes.to_ned(0.0, 1.0, 0.0))  # the right wing's, across the velocity
+    qbar = f16.air_data(params, x).dynamic_pressure
+    d_alpha = jnp.clip(params.mass * (demand @ up) / (qbar * params.wing_area * LIFT_SLOPE), -guidance.max_alpha, guidance.max_alpha)
+    # tilting the lift by a bank moves the aircraft sideways as lift x bank: the other way when the
+    # lift is negative (a push-over), and not at all near zero lift, where min_lift fades it out
+    lift = at(reference["lift"])
+    d_bank = jnp.clip((demand @ side) * lift / jnp.maximum(lift**2, guidance.min_lift**2), -guidance.max_bank, guidance.max_bank)
+    commands = base.replace(alpha=at(reference["controls"][:, 0]) + d_alpha, phi=at(reference["controls"][:, 1]) + d_bank)
+    d_state, out = autopilot.rigid_body_vector_field(params, gains, state, commands, None, t)
+    return (d_state, d_sigma), out
+
+
+@functools.partial(jax.jit, static_argnames=("guidance", "n_steps"))
+def _fly_guided(params, gains, initial, base, reference, dt, guidance: PathGuidance, n_steps: int):
+    """The guided rollout: the trajectory of ``(ClosedLoopState, sigma)``, the commands and the
+    :class:`~jaxflight.FlightPath` at every step."""
+    from jaxflight import f16, integrate
+
+    field = lambda t, y: _guided_field(params, gains, guidance, reference, base, t, y)  # noqa: E731
+    traj = integrate.rollout(lambda t, y, _: field(t, y)[0], (initial, jnp.zeros((), dt.dtype)), lambda t, y: 0.0, dt=dt,
+                             n_steps=n_steps, check=lambda t, y: f16.envelope_status(params, y[0].aircraft, None, t))  # fmt: skip
+    commands = jax.vmap(lambda y, t: field(t, y)[1])(traj.state, traj.time)
+    path = jax.vmap(lambda y, t: f16.flight_path_at(params, y[0].aircraft, None, t))(traj.state, traj.time)
+    return traj, commands, path
 
 
 @dataclasses.dataclass(frozen=True)
@@ -24,10 +150,16 @@ class RigidBodyFlight:
     """The rigid body flying an optimal schedule, against the optimal (point-mass) path (SI).
 
     Attributes:
-        time: the rollout's times (s), one per RK4 step of the transcription.
+        time: the rollout's times (s), one per RK4 step (the transcription's step).
         rigid_body: (n, 6) V, gamma, psi, x north, y east, h of the rigid body.
-        point_mass: (n, 6) the same of the optimal path, linear between its nodes.
+        path_time: (n,) the point of the optimal path each rigid-body state is compared with,
+            as the optimal path's time (s): the guidance's path parameter sigma, or ``time``
+            itself without guidance.
+        point_mass: (n, 6) the same of the optimal path at ``path_time``, linear between its nodes.
         horizontal_distance, vertical_distance: (n,) between the two (m).
+        lag: how much longer (s) the rigid body took to the end of the optimal path than the
+            optimal horizon (0 without guidance: its flight lasts the horizon).
+        guided: whether the rigid body flew under the path guidance.
         terminal_names: names of the problem's terminal conditions.
         terminal_point_mass, terminal_rigid_body: the terminal conditions' residuals (SI) of the
             optimal path and of the rigid body at the horizon.
@@ -41,9 +173,12 @@ class RigidBodyFlight:
 
     time: np.ndarray
     rigid_body: np.ndarray
+    path_time: np.ndarray
     point_mass: np.ndarray
     horizontal_distance: np.ndarray
     vertical_distance: np.ndarray
+    lag: float
+    guided: bool
     terminal_names: tuple[str, ...]
     terminal_point_mass: np.ndarray
     terminal_rigid_body: np.ndarray
@@ -58,12 +193,15 @@ class RigidBodyFlight:
         :func:`jaxflight.tacview.write_acmi`."""
         from jaxflight.tacview import Track
 
-        def one(name, path, attitude, color):
-            return Track(name, self.time, path[:, 3], path[:, 4], path[:, 5], *attitude.T, color=color,
+        def one(name, time, path, attitude, color):
+            return Track(name, time, path[:, 3], path[:, 4], path[:, 5], *attitude.T, color=color,
                          properties={"TAS": path[:, 0]})  # fmt: skip
 
-        return [one("F-16 rigid body", self.rigid_body, self.rigid_body_attitude, "Blue"),
-                one("F-16 point mass (optimal)", self.point_mass, self.point_mass_attitude, "Red")]  # fmt: skip
+        # the point mass on its own clock, so that a lagging rigid body shows behind it
+        ahead = np.concatenate([[True], np.diff(self.path_time) > 0])
+        return [one("F-16 rigid body", self.time, self.rigid_body, self.rigid_body_attitude, "Blue"),
+                one("F-16 point mass (optimal)", self.path_time[ahead], self.point_mass[ahead], self.point_mass_attitude[ahead],
+                    "Red")]  # fmt: skip
 
     @property
     def max_horizontal_distance(self) -> float:
@@ -77,7 +215,8 @@ class RigidBodyFlight:
         """A few lines: distances, terminal residuals of both, peak load factor and deflections."""
         rows = [
             f"rigid body ({self.status}): at most {self.max_horizontal_distance:.1f} m horizontally and "
-            f"{self.max_vertical_distance:.1f} m vertically from the optimal path; peak load factor "
+            f"{self.max_vertical_distance:.1f} m vertically from the optimal path"
+            + (f", at its end {self.lag:.2f} s after the optimal horizon" if self.lag else "") + "; peak load factor "
             f"{self.peak_load_factor:.2f} g; peak |elevator|, |aileron|, |rudder| "
             + ", ".join(f"{np.degrees(v):.1f}" for v in self.peak_surfaces) + " deg",
             "terminal residual (point mass / rigid body): "
@@ -87,43 +226,75 @@ class RigidBodyFlight:
         return "\n".join(rows)
 
 
-def fly_rigid_body(problem, solution, data: dict, *, f16_params=None, gains=None) -> RigidBodyFlight:
+def fly_rigid_body(problem, solution, data: dict, *, f16_params=None, gains=None,
+                   guidance: PathGuidance | None = PathGuidance()) -> RigidBodyFlight:  # fmt: skip
     """Fly ``solution`` (of an F-16 problem and its ``data``) on the rigid-body F-16.
 
     The rollout steps at the transcription's RK4 step (horizon / (intervals x substeps)); the
-    commands are the solution's controls, linear between nodes; the throttle is 1. The rigid body
-    starts from its own trim (:func:`jaxflight.f16.trim`) at the initial speed and altitude.
+    commands are the solution's controls, linear between nodes, at the guidance's point of the
+    path and corrected by it (see the module docstring), or without ``guidance`` at the time
+    itself; the throttle is 1. The rigid body starts from its own trim (:func:`jaxflight.f16.trim`)
+    at the initial speed and altitude.
 
     Args:
         problem, solution, data: an F-16 problem, its :class:`~jaxflight.optimize.Solution` and
             the data it was solved with (:func:`~jaxflight.optimize.problems.f16_data`).
         f16_params: the rigid body (default :func:`jaxflight.f16.default_params`, float64).
         gains: autopilot gains (default :func:`jaxflight.autopilot.default_gains`).
+        guidance: the outer loop on the optimal path (:class:`PathGuidance`); None flies the
+            commands alone against the clock, as the comparison study does.
+
+    A guided flight that has not reached the end of the path within :data:`MAX_LAG` of the horizon
+    more ends there, with status ``behind_the_path``.
     """
     from jaxflight import autopilot, f16
     from jaxflight.optimize.problems import F16_CONTROL_NAMES, FULL_THRUST
+    from jaxflight.status import Status
 
     if tuple(problem.control_names) != F16_CONTROL_NAMES:
         raise ValueError(f"fly_rigid_body flies the F-16 problems' controls {F16_CONTROL_NAMES}, not {tuple(problem.control_names)}")
+    if guidance is not None and not isinstance(guidance, PathGuidance):
+        raise TypeError(f"guidance must be a jaxflight.optimize.PathGuidance or None, got {type(guidance).__name__}")
     params = f16.default_params(jnp.float64) if f16_params is None else f16_params
     gains = autopilot.default_gains() if gains is None else gains
     x0 = np.asarray(data["initial"], float)
     trim = f16.trim(params, float(x0[0]), float(x0[5]), heading=float(x0[2]))
     n = problem.intervals * problem.substeps
     dt = solution.horizon / n
-    t = np.arange(n) * dt
-    u = np.stack([np.interp(t, solution.time, solution.controls[:, j]) for j in range(2)], axis=1)
-    sched = autopilot.schedule(n * dt, dt, alpha=u[:, 0], beta=0.0, phi=u[:, 1], speed_hold=0.0, thrust=FULL_THRUST)
-    result = autopilot.fly_rigid_body(params, gains, trim.state, sched, dt=dt)
-    path = result.path
-    time = np.asarray(result.time)
+    if guidance is None:
+        t = np.arange(n) * dt
+        u = np.stack([np.interp(t, solution.time, solution.controls[:, j]) for j in range(2)], axis=1)
+        sched = autopilot.schedule(n * dt, dt, alpha=u[:, 0], beta=0.0, phi=u[:, 1], speed_hold=0.0, thrust=FULL_THRUST)
+        result = autopilot.fly_rigid_body(params, gains, trim.state, sched, dt=dt)
+        aircraft, path, commands = result.trajectory.state.aircraft, result.path, result.commands
+        time, sigma, code = np.asarray(result.time), np.asarray(result.time), int(np.asarray(result.status))
+        end = len(time)
+    else:
+        dtype = jnp.result_type(trim.state.u)
+        f16.check_lags_stable(params, dt)
+        gains.check()
+        gains = gains.astype(dtype)
+        base = jax.tree.map(lambda a: jnp.asarray(a[0], dtype),
+                            autopilot.schedule(dt, dt, alpha=0.0, beta=0.0, phi=0.0, speed_hold=0.0, thrust=FULL_THRUST))  # fmt: skip
+        start = autopilot.ClosedLoopState(trim.state, autopilot.rigid_body_autopilot_state(gains, trim.controls, 0.0))
+        traj, commands, path = _fly_guided(params, gains, start, base, _reference(solution, float(params.g)),
+                                           jnp.asarray(dt, dtype), guidance, int(np.ceil(n * (1.0 + MAX_LAG))))  # fmt: skip
+        time, sigma, code = np.asarray(traj.time), np.asarray(traj.state[1]), int(np.asarray(traj.status))
+        reached = np.flatnonzero(sigma >= solution.horizon)
+        end = int(reached[0]) + 1 if reached.size else len(time)
+        if not reached.size and code == Status.OK:
+            code = None
+        elif reached.size and code != Status.OK and float(np.asarray(traj.status_time)) > time[end - 1]:
+            code = int(Status.OK)  # the problem came after the end of the path
+        aircraft = traj.state[0].aircraft
+    cut = lambda tree: jax.tree.map(lambda a: np.asarray(a)[:end], tree)  # noqa: E731
+    aircraft, path, commands, time, sigma = cut(aircraft), cut(path), cut(commands), time[:end], np.minimum(sigma[:end], solution.horizon)
     rb = np.stack([np.asarray(getattr(path, k)) for k in ("V", "gamma", "psi", "x", "y", "h")], axis=1)
     rb[:, 2] = np.unwrap(rb[:, 2])  # the course as it turns (the path's is wrapped to +-pi)
     rb[:, 2] += 2.0 * np.pi * np.round((solution.states[0, 2] - rb[0, 2]) / (2.0 * np.pi))
-    pm = np.stack([np.interp(time, solution.time, solution.states[:, i]) for i in range(6)], axis=1)
-    pm_angles = [np.interp(time, solution.time, solution.states[:, i]) for i in (6, 7, 8)]  # alpha, beta, phi
+    pm = np.stack([np.interp(sigma, solution.time, solution.states[:, i]) for i in range(6)], axis=1)
+    pm_angles = [np.interp(sigma, solution.time, solution.states[:, i]) for i in (6, 7, 8)]  # alpha, beta, phi
     pm_attitude = np.stack([np.asarray(a) for a in body_euler_angles(pm[:, 2], pm[:, 1], pm_angles[2], *pm_angles[:2])], axis=1)
-    aircraft = result.trajectory.state.aircraft
     rb_attitude = np.stack([np.asarray(getattr(aircraft, k)) for k in ("phi", "theta", "psi")], axis=1)
     horizontal = np.hypot(rb[:, 3] - pm[:, 3], rb[:, 4] - pm[:, 4])
     vertical = np.abs(rb[:, 5] - pm[:, 5])
@@ -132,21 +303,19 @@ def fly_rigid_body(problem, solution, data: dict, *, f16_params=None, gains=None
         return np.asarray(problem.terminal(jnp.asarray(x), jnp.asarray(solution.controls[-1]), solution.horizon, data))
 
     last = np.asarray(solution.states[-1], float)
-    end = last.copy()
-    end[:6] = rb[-1]
-    end[6:9] = [float(np.asarray(getattr(path, k))[-1]) for k in ("alpha", "beta", "phi")]
-    end[9] = (float(np.asarray(path.phi)[-1]) - float(np.asarray(path.phi)[-2])) / dt
-    states = result.trajectory.state.aircraft
+    final = last.copy()
+    final[:6] = rb[-1]
+    final[6:9] = [float(np.asarray(getattr(path, k))[-1]) for k in ("alpha", "beta", "phi")]
+    final[9] = (float(np.asarray(path.phi)[-1]) - float(np.asarray(path.phi)[-2])) / dt
     outputs = jax.vmap(lambda s, c: f16.outputs(params, s, f16.Controls(c.throttle, c.elevator, c.aileron, c.rudder)))(
-        states, result.commands
+        aircraft, commands
     )
-    surfaces = np.array([np.max(np.abs(np.asarray(getattr(states, k)))) for k in ("elevator", "aileron", "rudder")])
-    from jaxflight.status import Status
-
+    surfaces = np.array([np.max(np.abs(np.asarray(getattr(aircraft, k)))) for k in ("elevator", "aileron", "rudder")])
     return RigidBodyFlight(
-        time=time, rigid_body=rb, point_mass=pm, horizontal_distance=horizontal, vertical_distance=vertical,
-        terminal_names=tuple(problem.terminal_names), terminal_point_mass=terminal(last), terminal_rigid_body=terminal(end),
+        time=time, rigid_body=rb, path_time=sigma, point_mass=pm, horizontal_distance=horizontal, vertical_distance=vertical,
+        lag=0.0 if guidance is None else float(time[-1] - solution.horizon), guided=guidance is not None, terminal_names=tuple(problem.terminal_names),
+        terminal_point_mass=terminal(last), terminal_rigid_body=terminal(final),
         peak_load_factor=float(np.max(np.asarray(outputs.load_factor))), peak_surfaces=surfaces,
-        status=Status(int(np.asarray(result.status))).name.lower(), rigid_body_attitude=rb_attitude,
+        status="behind_the_path" if code is None else Status(code).name.lower(), rigid_body_attitude=rb_attitude,
         point_mass_attitude=pm_attitude,
     )  # fmt: skip

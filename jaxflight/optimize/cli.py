@@ -65,6 +65,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     opt.add_argument("--judge", type=positive_int, help="robust-approach: fresh winds both schedules are flown on (default 10000)")
     opt.add_argument("--sweep", metavar="FILE",
                      help="robust-approach: a point-mass schedule sweep file in place of the shipped robust_approach")  # fmt: skip
+    opt.add_argument("--unguided", action="store_true",
+                     help="F-16 problems: fly the rigid body on the optimal commands alone, against the clock, "
+                          "without the outer loop that follows the optimal path")  # fmt: skip
     opt.add_argument("--quiet", action="store_true", help="no progress bar")
     opt.set_defaults(run=run_command)
     return opt
@@ -235,7 +238,8 @@ def write_rigid_body(out: Path, flight) -> list[str]:
     import numpy as np
 
     record = {
-        "status": flight.status, "max_horizontal_distance_m": flight.max_horizontal_distance,
+        "status": flight.status, "guided": flight.guided, "lag_s": flight.lag,
+        "max_horizontal_distance_m": flight.max_horizontal_distance,
         "max_vertical_distance_m": flight.max_vertical_distance, "peak_load_factor_g": flight.peak_load_factor,
         "peak_surfaces_deg": dict(zip(("elevator", "aileron", "rudder"), np.degrees(flight.peak_surfaces).tolist())),
         "terminal": {n: {"point_mass": float(a), "rigid_body": float(b)}
@@ -261,14 +265,16 @@ def write_rigid_body(out: Path, flight) -> list[str]:
     ax_dist.plot(flight.time, flight.horizontal_distance, label="horizontal")
     ax_dist.plot(flight.time, flight.vertical_distance, label="vertical")
     ax_dist.set_xlabel("time (s)")
-    ax_dist.set_ylabel("distance between them (m)")
+    ax_dist.set_ylabel("distance from the optimal path (m)")
     ax_dist.legend(fontsize=8)
     for ax in (ax_plan, ax_dist):
         ax.grid(True, alpha=0.3)
     fig.tight_layout()
     fig.savefig(out / "rigid_body.png", dpi=120)
     plt.close(fig)
-    return ["## Flown by the rigid-body F-16 (autopilots of the comparison study)", "", "```", flight.summary(), "```", "",
+    how = ("autopilots of the comparison study, an outer loop following the optimal path" if flight.guided
+           else "autopilots of the comparison study, the optimal commands alone")  # fmt: skip
+    return [f"## Flown by the rigid-body F-16 ({how})", "", "```", flight.summary(), "```", "",
             "![rigid_body](rigid_body.png)", "",
             "Both flights as a Tacview replay (ACMI 2.2): `trajectory.acmi`."]  # fmt: skip
 
@@ -301,7 +307,7 @@ def run_command(args: argparse.Namespace) -> int:
                                          "params_at": list(args.spec.params_at)}  # fmt: skip
     extra = []
     if args.spec is not None or args.problem.startswith("f16"):
-        flight = optimize.fly_rigid_body(problem, solution, data)
+        flight = optimize.fly_rigid_body(problem, solution, data, guidance=None if args.unguided else optimize.PathGuidance())
         extra = write_rigid_body(out, flight)
         print(flight.summary())
     write_outputs(out, problem, solution, transcription, extra)
