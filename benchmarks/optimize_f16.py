@@ -3,7 +3,8 @@
 What is measured (one process, float64, BFGS Hessians as the command uses):
 * the minimum-time heading reversal and climb at a transcription given on the command line:
   first call (compilation included), iterations, time per iteration, the horizon, the
-  constraint violation;
+  constraint violation; with ``--refine STEPS`` each again with at least STEPS RK4 steps (more
+  steps per interval), started from the first optimum (``optimize.guess_from``);
 * the rigid body flying each optimum (optimize.fly_rigid_body), with the outer loop that follows
   the optimal path and on the commands alone: largest horizontal and vertical distance from the
   optimal path, the lag behind it, terminal residuals of both, peak load factor and deflections;
@@ -12,7 +13,9 @@ What is measured (one process, float64, BFGS Hessians as the command uses):
 
 Run:
     python benchmarks/optimize_f16.py --json benchmarks/results/optimize_f16.json
-    python benchmarks/optimize_f16.py --only reversal --reversal 500x20    # 10,000 RK4 steps
+    python benchmarks/optimize_f16.py --climb 200x10 --refine 10000 --json benchmarks/results/optimize_f16.json
+        # also each problem at 10,000 RK4 steps, from its optimum (about 20 minutes)
+    python benchmarks/optimize_f16.py --only reversal --reversal 500x20    # 10,000 RK4 steps, cold
 """
 
 from __future__ import annotations
@@ -37,10 +40,14 @@ def _size(text: str) -> tuple[int, int]:
     return intervals, substeps
 
 
-def run(name: str, intervals: int, substeps: int, segments: int | None = None) -> dict:
+def run(name: str, intervals: int, substeps: int, segments: int | None = None, warm=None) -> dict:
+    """Solve (from the built-in guess, or from the solution ``warm`` of a coarser transcription,
+    with mu_init 1e-3 as ``jaxflight optimize --warm-from`` does) and fly the optimum."""
     segments = segments or intervals // 5
     problem, data, guess = problems.f16_problem(name, intervals, segments, substeps)
     options = optimize.Options(hessian="bfgs", max_iter=1500)
+    if warm is not None:
+        guess, options = optimize.guess_from(problem, warm), options._replace(mu_init=1e-3)
     t = time.perf_counter()
     sol = optimize.solve(problem, guess, data, options=options, progress=False)
     wall = time.perf_counter() - t
@@ -54,6 +61,7 @@ def run(name: str, intervals: int, substeps: int, segments: int | None = None) -
         "rk4_dt_s": sol.horizon / steps, "status": sol.status.name.lower(), "iterations": sol.iterations,
         "horizon_s": sol.horizon, "max_violation": sol.max_violation, "optimality": sol.optimality,
         "first_call_s": wall, "seconds_per_iteration_incl_compile": wall / max(sol.iterations, 1),
+        "warm_from": None if warm is None else {"intervals": len(warm.time) - 1, "horizon_s": warm.horizon},
         # the rigid body with the outer loop on the optimal path (the default), and on the commands alone
         **{("rigid_body" if label == "guided" else "rigid_body_unguided"): {
             "status": flight.status, "lag_s": flight.lag, "max_horizontal_distance_m": flight.max_horizontal_distance,
@@ -63,12 +71,12 @@ def run(name: str, intervals: int, substeps: int, segments: int | None = None) -
                                                                     flight.terminal_rigid_body)},
         } for label, (flight, seconds) in flights.items()},
     }  # fmt: skip
-    print(f"{problem.name}, {intervals} intervals x {substeps} RK4 steps ({steps} steps, dt {record['rk4_dt_s']:.4f} s), "
+    print(("refined: " if warm is not None else "") + f"{problem.name}, {intervals} intervals x {substeps} RK4 steps ({steps} steps, dt {record['rk4_dt_s']:.4f} s), "
           f"{segments} segments: {record['status']} in {sol.iterations} iterations, horizon {sol.horizon:.4f} s, "
           f"violation {sol.max_violation:.1e}, {wall:.1f} s with compilation")  # fmt: skip
     for label, (flight, _) in flights.items():
         print(f"  {label}: " + flight.summary().replace("\n", "\n  "))
-    return record, (problem, data, guess)
+    return record, (problem, data, guess), sol
 
 
 def main(argv=None) -> dict:
@@ -76,14 +84,21 @@ def main(argv=None) -> dict:
     ap.add_argument("--reversal", type=_size, default=(100, 10), help="INTERVALSxSUBSTEPS (default 100x10)")
     ap.add_argument("--climb", type=_size, default=(300, 10), help="INTERVALSxSUBSTEPS (default 300x10)")
     ap.add_argument("--only", choices=("reversal", "climb"), help="solve one problem (and skip the derivative cost)")
+    ap.add_argument("--refine", type=int, metavar="STEPS", default=0,
+                    help="also re-solve each problem with at least STEPS RK4 steps (more per interval), from its optimum")  # fmt: skip
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
     result = {"benchmark": "optimize_f16", "date": time.strftime("%Y-%m-%d"), "machine": _machine(),
               "cpu_count": jax.device_count(), "jax": jax.__version__, "hessian": "bfgs"}  # fmt: skip
-    if args.only != "climb":
-        result["reversal"], reversal = run("reversal", *args.reversal)
-    if args.only != "reversal":
-        result["climb"], _ = run("climb", *args.climb)
+    for name, (intervals, substeps) in (("reversal", args.reversal), ("climb", args.climb)):
+        if args.only not in (None, name):
+            continue
+        result[name], setup, coarse = run(name, intervals, substeps)
+        if name == "reversal":
+            reversal = setup
+        if args.refine:
+            fine = -(-args.refine // intervals)
+            result[f"{name}_refined"], _, _ = run(name, intervals, fine, warm=coarse)
     if args.only is None:
         result["reversal_derivatives"] = derivative_cost(*reversal)
         print_derivatives(result["reversal_derivatives"], "the reversal's segments")

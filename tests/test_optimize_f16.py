@@ -229,3 +229,60 @@ def test_the_path_guidance_steers_back_onto_the_path():
     assert d_sigma == pytest.approx(1.0 - 50.0 / V0, rel=1e-9)  # the path's point is ahead: it waits
     with pytest.raises(ValueError, match="PathGuidance.omega must be a positive number"):
         rbf.PathGuidance(omega=-1.0)
+
+
+# --------------------------------------------------------------------------- refining a solution
+
+
+def test_a_guess_from_a_solution_is_it_on_the_new_nodes():
+    """Linear histories are reproduced exactly on any other node grid; another problem's solution
+    is refused."""
+    from types import SimpleNamespace
+
+    from jaxflight import optimize
+    from jaxflight.optimize import problems
+
+    problem = problems.f16_heading_reversal(intervals=30, segments=6, substeps=2)
+    t = np.linspace(0.0, 12.0, 11)
+    x = np.outer(t, np.arange(1.0, 11.0)) + 5.0
+    u = np.stack([0.1 - 0.01 * t, 0.2 * t], axis=1)
+    states, controls, horizon = optimize.guess_from(problem, SimpleNamespace(time=t, states=x, controls=u))
+    nodes = np.linspace(0.0, 12.0, 31)
+    assert horizon == 12.0 and states.shape == (31, 10) and controls.shape == (31, 2)
+    np.testing.assert_allclose(states, np.outer(nodes, np.arange(1.0, 11.0)) + 5.0, rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(controls, np.stack([0.1 - 0.01 * nodes, 0.2 * nodes], axis=1), rtol=1e-13, atol=1e-13)
+    with pytest.raises(ValueError, match=r"needs \(n,\), \(n, 10\) and \(n, 2\): another problem's"):
+        optimize.guess_from(problem, SimpleNamespace(time=t, states=x[:, :5], controls=u))
+
+
+def test_warm_from_is_refused_before_compiling_when_it_cannot_be_read(tmp_path, capsys):
+    import json as json_
+
+    from jaxflight import cli
+
+    out = tmp_path / "out"
+    assert cli.main(["optimize", "f16-reversal", "--out", str(out), "--warm-from", str(tmp_path / "none"), "--quiet"]) == 2
+    assert "no solution.json there (the folder of an earlier jaxflight optimize run)" in capsys.readouterr().err
+    other = tmp_path / "bryson"
+    other.mkdir()
+    (other / "solution.json").write_text(json_.dumps({"problem": "bryson_min_time_climb", "state_names": ["r (m)", "h (m)"]}))
+    np.savez(other / "solution.npz", time_s=np.arange(3.0), states=np.zeros((3, 2)), controls=np.zeros((3, 1)))
+    assert cli.main(["optimize", "f16-reversal", "--out", str(out), "--warm-from", str(other), "--quiet"]) == 2
+    assert "is not of a f16-reversal problem" in capsys.readouterr().err
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_a_reversal_refined_from_its_coarser_optimum_converges(reversal, tmp_path):
+    """Twice the RK4 steps per interval, started from the 40 x 20 optimum: converged, with the
+    horizon of the same problem integrated more finely (within 1e-4 of the coarse one)."""
+    from jaxflight import cli
+
+    _, coarse = reversal
+    out = tmp_path / "fine"
+    code = cli.main(["optimize", "f16-reversal", "--out", str(out), "--intervals", "40", "--segments", "10", "--substeps", "40",
+                     "--warm-from", str(coarse), "--quiet"])  # fmt: skip
+    fine, first = (json.loads((d / "solution.json").read_text()) for d in (out, coarse))
+    assert code == 0 and fine["status"] == "converged" and fine["transcription"]["warm_from"] == str(coarse.resolve())
+    assert fine["horizon_s"] == pytest.approx(first["horizon_s"], rel=1e-4)
+    assert fine["iterations"] < first["iterations"], (fine["iterations"], first["iterations"])

@@ -5,7 +5,8 @@ pure-JAX interior-point method.
         constraints, costs, fixed or free horizon, the transcription's sizes).
     solve / solve_batch: one problem, or a batch of problems in one vmapped program.
     Solution, SolveStatus, Options: the result, how it ended, the solver's settings.
-    guess_linear: a straight-line initial guess.
+    guess_linear / guess_from: a straight-line initial guess, or one from an earlier solution
+        (a coarser transcription's optimum, to refine).
     transcribe / Transcription / segment_rollout: the stage-structured program a problem
         becomes, and the RK4 integration of one shooting segment.
     problems: built-in problems (Bryson's minimum time to climb; the F-16's minimum-time
@@ -24,7 +25,7 @@ from jaxflight import _lazy
 
 __all__ = [
     "Options", "PathGuidance", "Problem", "ProblemFile", "ProblemFileError", "RigidBodyFlight", "RobustSchedule", "Solution", "SolveStatus",
-    "Threshold", "Transcription", "build_problem", "fly_rigid_body", "guess_linear", "judge_schedule", "load_problem",
+    "Threshold", "Transcription", "build_problem", "fly_rigid_body", "guess_from", "guess_linear", "judge_schedule", "load_problem",
     "miss_statistics", "parse_problem", "problem_examples", "problems", "robust_schedule", "segment_rollout", "solve",
     "solve_batch", "threshold_miss", "threshold_of", "transcribe",
 ]  # fmt: skip
@@ -34,7 +35,7 @@ __getattr__, __dir__ = _lazy.attach(
     __name__,
     submodules=("problems",),
     names={
-        "jaxflight.optimize._driver": ("Solution", "guess_linear", "solve", "solve_batch"),
+        "jaxflight.optimize._driver": ("Solution", "guess_from", "guess_linear", "solve", "solve_batch"),
         "jaxflight.optimize._file": ("ProblemFile", "ProblemFileError", "build_problem", "load_problem", "parse_problem",
                                       "problem_examples"),
         "jaxflight.optimize._problem": ("Problem", "Transcription", "segment_rollout", "transcribe"),

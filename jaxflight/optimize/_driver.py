@@ -168,6 +168,28 @@ def guess_linear(problem: Problem, data, final_state, controls, horizon=None):
     return states, u, T
 
 
+def guess_from(problem: Problem, solution):
+    """An initial guess for ``problem`` from an earlier ``solution`` (a :class:`Solution`, or any
+    object with ``time`` (n,) s, ``states`` (n, n_state) and ``controls`` (n, n_control), SI), e.g.
+    of a coarser transcription of the same problem: its states and controls interpolated linearly
+    onto ``problem``'s nodes, its horizon kept. A finer transcription (more RK4 steps per interval,
+    or more intervals) then starts next to its optimum; solve it with a small ``Options.mu_init``
+    (1e-3), so that the barrier does not push it away from its active bounds first."""
+    t, x, u = (np.asarray(getattr(solution, k), float) for k in ("time", "states", "controls"))
+    if t.ndim != 1 or x.shape != (t.size, problem.n_state) or u.shape != (t.size, problem.n_control):
+        raise ValueError(
+            f"the solution to start from has times {t.shape}, states {x.shape} and controls {u.shape}; {problem.name} needs "
+            f"(n,), (n, {problem.n_state}) and (n, {problem.n_control}): another problem's"
+        )  # fmt: skip
+    if t.size < 2 or not np.all(np.diff(t) > 0) or not (np.all(np.isfinite(x)) and np.all(np.isfinite(u))):
+        raise ValueError("the solution to start from needs increasing times and finite states and controls")
+    horizon = float(t[-1] - t[0])
+    nodes = t[0] + np.linspace(0.0, horizon, problem.intervals + 1)
+    states = np.stack([np.interp(nodes, t, x[:, i]) for i in range(problem.n_state)], axis=1)
+    controls = np.stack([np.interp(nodes, t, u[:, i]) for i in range(problem.n_control)], axis=1)
+    return states, controls, horizon if problem.horizon is None else problem.horizon
+
+
 def _check_guess(problem: Problem, states, controls, horizon):
     p = problem
     states, controls = np.asarray(states), np.asarray(controls)

@@ -65,6 +65,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     opt.add_argument("--judge", type=positive_int, help="robust-approach: fresh winds both schedules are flown on (default 10000)")
     opt.add_argument("--sweep", metavar="FILE",
                      help="robust-approach: a point-mass schedule sweep file in place of the shipped robust_approach")  # fmt: skip
+    opt.add_argument("--warm-from", metavar="DIR",
+                     help="start from the solution in DIR (an earlier run of the same problem, e.g. with fewer RK4 "
+                          "steps per interval), interpolated onto this transcription's nodes")  # fmt: skip
     opt.add_argument("--unguided", action="store_true",
                      help="F-16 problems: fly the rigid body on the optimal commands alone, against the clock, "
                           "without the outer loop that follows the optimal path")  # fmt: skip
@@ -112,11 +115,42 @@ def _check(args) -> None:
         args.segments = args.intervals // 5 if args.intervals % 5 == 0 else args.intervals
     if args.intervals % args.segments:
         raise ValueError(f"--segments {args.segments} must divide --intervals {args.intervals}")
+    args.warm = None
+    if args.warm_from is not None:
+        args.warm = _warm_start(Path(args.warm_from), kind)
+        guess_horizon = float(args.warm.time[-1])
     dt, limit = guess_horizon / (args.intervals * args.substeps), MAX_RK4_DT[kind]
     if dt > limit:
         need = math.ceil(guess_horizon / (limit * args.intervals))
         raise ValueError(f"RK4 step {dt:.3f} s at the initial horizon ({guess_horizon:g} s) exceeds {limit} s: "
                          f"use --substeps {need} or more intervals")  # fmt: skip
+
+
+def _warm_start(folder: Path, problem: str):
+    """The solution an earlier ``jaxflight optimize`` run wrote in ``folder`` (its time, states and
+    controls), refused before anything compiles if it is missing, unreadable or of another problem."""
+    import types
+
+    import numpy as np
+
+    record_path, arrays_path = folder / "solution.json", folder / "solution.npz"
+    for path in (record_path, arrays_path):
+        if not path.is_file():
+            raise ValueError(f"--warm-from {folder}: no {path.name} there (the folder of an earlier jaxflight optimize run)")
+    try:
+        record = json.loads(record_path.read_text())
+        with np.load(arrays_path) as f:
+            time_s, states, controls = f["time_s"], f["states"], f["controls"]
+    except (OSError, ValueError, KeyError) as exc:
+        raise ValueError(f"--warm-from {folder}: cannot read its solution ({exc})") from exc
+    if problem == "bryson":
+        from jaxflight.bryson import STATE_NAMES
+    else:
+        from jaxflight.optimize.problems import F16_STATE_NAMES as STATE_NAMES
+    if list(record.get("state_names", [])) != list(STATE_NAMES):
+        raise ValueError(f"--warm-from {folder}: that solution ({record.get('problem', 'unnamed')}, states "
+                         f"{record.get('state_names')}) is not of a {problem} problem")  # fmt: skip
+    return types.SimpleNamespace(time=time_s, states=states, controls=controls, record=record)
 
 
 def write_outputs(out: Path, problem, solution, transcription: dict, extra: list[str] = ()) -> None:
@@ -295,13 +329,17 @@ def run_command(args: argparse.Namespace) -> int:
     from jaxflight import optimize
 
     problem, data, guess, options = _setup(args)
+    if args.warm is not None:  # next to its optimum: a small barrier weight keeps its active bounds
+        guess = optimize.guess_from(problem, args.warm)
+        options = options._replace(mu_init=1e-3)
     checkpoint = out / "checkpoint.npz"
     if checkpoint.exists():
         print(f"jaxflight optimize: resuming from {checkpoint}", file=sys.stderr)
     t = time.perf_counter()
     solution = optimize.solve(problem, guess, data, options=options, progress=not args.quiet, checkpoint=checkpoint)
     transcription = {"intervals": args.intervals, "segments": args.segments, "substeps": args.substeps,
-                     "rk4_dt_s": solution.horizon / (args.intervals * args.substeps), "hessian": options.hessian}  # fmt: skip
+                     "rk4_dt_s": solution.horizon / (args.intervals * args.substeps), "hessian": options.hessian,
+                     "warm_from": None if args.warm is None else str(Path(args.warm_from).resolve())}  # fmt: skip
     if args.spec is not None:
         transcription["problem_file"] = {"source": args.spec.source, "title": args.spec.title, "kind": args.spec.kind,
                                          "params_at": list(args.spec.params_at)}  # fmt: skip
