@@ -105,14 +105,18 @@ def _guided_field(params, gains, guidance: PathGuidance, reference: dict, base, 
 
     state, sigma = y
     x = state.aircraft
-    sig = jnp.clip(sigma, reference["time"][0], reference["time"][-1])
-    at = lambda a: jnp.interp(sig, reference["time"], a)  # noqa: E731
+    # the optimal path at sigma, linear between its nodes: one search for every quantity
+    nodes = reference["time"]
+    sig = jnp.clip(sigma, nodes[0], nodes[-1])
+    i = jnp.clip(jnp.searchsorted(nodes, sig, side="right"), 1, nodes.shape[0] - 1)
+    w = (sig - nodes[i - 1]) / (nodes[i] - nodes[i - 1])
+    at = lambda a: a[i - 1] + w * (a[i] - a[i - 1])  # noqa: E731
     rot = Euler321.of(x.phi, x.theta, x.psi)
     velocity = jnp.stack(rot.to_ned(x.u, x.v, x.w))
-    v_ref = jnp.stack([at(reference["velocity"][:, i]) for i in range(3)])
+    v_ref = at(reference["velocity"])
     speed_ref = jnp.sqrt(v_ref @ v_ref)
     unit = v_ref / speed_ref
-    error = jnp.stack([at(reference["position"][:, i]) for i in range(3)]) - jnp.stack([x.x, x.y, -x.h])
+    error = at(reference["position"]) - jnp.stack([x.x, x.y, -x.h])
     along = error @ unit
     d_sigma = (velocity @ unit - guidance.k_sigma * along) / speed_ref
     rate = jnp.sqrt(velocity @ velocity) * unit - velocity
@@ -126,7 +130,8 @@ def _guided_field(params, gains, guidance: PathGuidance, reference: dict, base, 
     # lift is negative (a push-over), and not at all near zero lift, where min_lift fades it out
     lift = at(reference["lift"])
     d_bank = jnp.clip((demand @ side) * lift / jnp.maximum(lift**2, guidance.min_lift**2), -guidance.max_bank, guidance.max_bank)
-    commands = base.replace(alpha=at(reference["controls"][:, 0]) + d_alpha, phi=at(reference["controls"][:, 1]) + d_bank)
+    u_ref = at(reference["controls"])
+    commands = base.replace(alpha=u_ref[0] + d_alpha, phi=u_ref[1] + d_bank)
     d_state, out = autopilot.rigid_body_vector_field(params, gains, state, commands, None, t)
     return (d_state, d_sigma), out
 
