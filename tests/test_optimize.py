@@ -4,12 +4,14 @@ The oracle is the brachistochrone, whose minimum time has a closed form (the cyc
 both end points, solved here by bisection on its parameter): independent of the solver.
 """
 
+import dataclasses
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from jaxflight import optimize
-from jaxflight.optimize import _solver
+from jaxflight.optimize import _driver, _problem, _solver
 
 G = 9.80665
 X_F, Y_F = 10.0, -5.0
@@ -166,6 +168,9 @@ def test_an_unreachable_target_is_not_reported_as_solved(problem):
         ({"controls": "cubic"}, "controls must be 'linear' or 'constant'"),
         ({"minimize_time": False}, "has no cost"),
         ({"horizon_bounds": (10.0, 1.0)}, "horizon_bounds"),
+        ({"legs": (4, 4, 5)}, r"sum to 13, not to segments \(12\)"),
+        ({"legs": (6, 0, 6)}, "legs must be positive"),
+        ({"leg_end": lambda x, u, t, leg, data: x[:1]}, "leg_end and leg_end_names go together"),
     ],
 )
 def test_malformed_problems_are_refused_at_construction(change, match):
@@ -312,3 +317,95 @@ def test_initial_controls_are_held_when_given(problem):
     assert abs(sol.controls[0, 0] - 0.2) < 1e-9
     t_f, _ = cycloid(X_F, Y_F)
     assert sol.horizon > t_f + 1e-4  # a constrained start costs time
+
+
+# ----------------------------------------------------------------------------- legs and waypoints
+
+WAYPOINTS, CAPTURE, FINISH = np.array([[3.0, 4.0], [8.0, 2.0]]), 0.5, np.array([10.0, 6.0])
+
+
+def _course(**kw) -> optimize.Problem:
+    """A point at unit speed, its heading the control (piecewise constant, so that each leg's
+    optimum, a straight line, is exactly representable): from the origin through a circle of
+    radius CAPTURE about each waypoint to FINISH, in minimum time; one leg per waypoint, its
+    capture held at the leg's end (the last leg's rows -1, FINISH a terminal condition)."""
+
+    def leg_end(x, u, t, leg, data):
+        w = jnp.asarray(WAYPOINTS)[jnp.minimum(leg, 1)]
+        return jnp.where(leg < 2, jnp.sqrt(jnp.sum((x[:2] - w) ** 2)) - CAPTURE, -1.0)[None]
+
+    args = dict(
+        dynamics=lambda x, u, t, data: jnp.stack([jnp.cos(u[0]), jnp.sin(u[0])]), state_names=["x (m)", "y (m)"],
+        control_names=["heading (rad)"], initial_state=lambda data: jnp.zeros(2), state_scale=[10.0, 10.0],
+        control_scale=[1.0], time_scale=10.0, intervals=12, segments=6, controls="constant",
+        terminal=lambda x, u, T, data: x - jnp.asarray(FINISH), terminal_names=["x (m)", "y (m)"], terminal_scale=[10.0, 10.0],
+        minimize_time=True, legs=(2, 2, 2), leg_end=leg_end, leg_end_names=["distance - capture radius (m)"],
+        name="course",
+    )  # fmt: skip
+    args.update(kw)
+    return optimize.Problem(**args)
+
+
+def _shortest_course():
+    """The shortest path from the origin through both capture circles to FINISH, independently:
+    a polyline through one point on each circle, found by alternating exact searches over each
+    circle's angle (a fine grid, then a finer one about its best)."""
+    points = WAYPOINTS.copy()
+
+    def on_circle(centre, before, after):
+        best = 0.0
+        for span, n in ((np.pi, 20001), (1e-3, 20001), (1e-6, 20001)):
+            angles = best + np.linspace(-span, span, n)
+            p = centre + CAPTURE * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+            best = angles[np.argmin(np.linalg.norm(p - before, axis=1) + np.linalg.norm(after - p, axis=1))]
+        return centre + CAPTURE * np.array([np.cos(best), np.sin(best)])
+
+    for _ in range(40):
+        points[0] = on_circle(WAYPOINTS[0], np.zeros(2), points[1])
+        points[1] = on_circle(WAYPOINTS[1], points[0], FINISH)
+    path = np.concatenate([np.zeros((1, 2)), points, FINISH[None]])
+    return np.linalg.norm(np.diff(path, axis=0), axis=1), points
+
+
+def test_a_course_in_legs_is_the_shortest_path_through_its_waypoints():
+    """Each leg's duration is free: the minimum time at unit speed is the length of the shortest
+    path through the capture circles, leg by leg, and the leg ends lie on those circles."""
+    problem = _course()
+    guess = optimize.guess_linear(problem, None, FINISH, [np.arctan2(6.0, 10.0)], 12.0)
+    sol = optimize.solve(problem, guess, None, progress=False)
+    lengths, points = _shortest_course()
+    assert sol.converged, sol.message()
+    assert sol.max_violation < 1e-8
+    np.testing.assert_allclose(sol.horizon, lengths.sum(), rtol=1e-8)
+    np.testing.assert_allclose(sol.leg_durations, lengths, rtol=1e-5)
+    # the nodes sit evenly in each leg, and the leg ends are the waypoints' points of the path
+    np.testing.assert_allclose(sol.time, np.concatenate([[0.0], np.cumsum(np.repeat(lengths / 4.0, 4))]), rtol=1e-5, atol=1e-12)
+    np.testing.assert_allclose(sol.states[[4, 8]], points, atol=1e-4)
+    # a finer transcription started from it keeps its legs
+    finer = _course(intervals=24, segments=6)
+    states, controls, legs = optimize.guess_from(finer, sol)
+    np.testing.assert_allclose(legs, sol.leg_durations)
+    np.testing.assert_allclose(states[8], sol.states[4], atol=1e-12)
+    with pytest.raises(ValueError, match="needs their durations"):
+        optimize.guess_from(finer, dataclasses.replace(sol, leg_durations=None))
+
+
+def test_a_missed_waypoint_is_named_as_the_most_violated_constraint():
+    """A consistent course (straight legs at unit speed, every equality held) that passes 2 m
+    from the second waypoint, 1.5 m outside its capture circle: the report names that row, at
+    the end of leg 2, with its value."""
+    problem = _course()
+    miss = WAYPOINTS[1] + np.array([0.0, 2.0])
+    corners = np.stack([np.zeros(2), WAYPOINTS[0], miss, FINISH])
+    legs = np.linalg.norm(np.diff(corners, axis=0), axis=1)
+    w = np.linspace(0.0, 1.0, 5)[:-1, None]
+    states = np.concatenate([a + w * (b - a) for a, b in zip(corners[:-1], corners[1:])] + [FINISH[None]])
+    headings = np.arctan2(*np.diff(corners, axis=0).T[::-1])
+    controls = np.concatenate([np.repeat(headings, 4), headings[-1:]])[:, None]
+    tr = optimize.transcribe(problem)
+    s, c = tr.pack(jnp.asarray(states), jnp.asarray(controls), jnp.asarray(legs))
+    f = _driver._finish(problem, tr, s, c, None)
+    assert np.max(np.abs(np.asarray(f["eq"]))) < 1e-12
+    name, value = _driver._worst(problem, np.asarray(f["eq"]), np.asarray(f["ineq"]))
+    assert name == "distance - capture radius (m) <= 0 at the end of leg 2"
+    np.testing.assert_allclose(value, 1.5 - _problem.BOUND_RELAXATION, rtol=1e-12)

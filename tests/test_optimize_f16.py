@@ -210,7 +210,7 @@ def test_the_path_guidance_steers_back_onto_the_path():
     def at(dx=0.0, dy=0.0, dh=0.0, ref=reference):
         x = trim.state.replace(x=jnp.asarray(2.0 * V0 + dx), y=jnp.asarray(dy), h=jnp.asarray(3000.0 + dh))
         ap = autopilot.rigid_body_autopilot_state(gains, trim.controls)
-        (_, d_sigma), commands = field(params, gains, guidance, ref, base, 2.0, (autopilot.ClosedLoopState(x, ap), 2.0))
+        (_, d_sigma), commands = field(params, gains, guidance, ref, base, None, 2.0, (autopilot.ClosedLoopState(x, ap), 2.0))
         return float(commands.alpha) - alpha0, float(commands.phi), float(d_sigma)
 
     d_alpha, d_bank, d_sigma = at()
@@ -286,3 +286,51 @@ def test_a_reversal_refined_from_its_coarser_optimum_converges(reversal, tmp_pat
     assert code == 0 and fine["status"] == "converged" and fine["transcription"]["warm_from"] == str(coarse.resolve())
     assert fine["horizon_s"] == pytest.approx(first["horizon_s"], rel=1e-4)
     assert fine["iterations"] < first["iterations"], (fine["iterations"], first["iterations"])
+
+
+# --------------------------------------------------------------------------- the waypoint course
+
+
+def test_the_course_starts_trimmed_in_its_crosswind():
+    """The course's initial state is steady flight at 200 m/s relative to the air heading north in
+    15 m/s from the west: its angles and speed do not move, and over the ground it flies 200 m/s
+    north and 15 m/s east (the air's velocity plus the wind, computed here)."""
+    import jax.numpy as jnp
+
+    from jaxflight.optimize import problems
+
+    problem = problems.f16_waypoint_course(30, 6, 10)
+    data = problems.f16_course_data()
+    x0, u0 = data["initial"], data["initial_command"]
+    rates = np.asarray(problem.dynamics(x0, u0, jnp.asarray(0.0), data))
+    np.testing.assert_allclose(rates[[0, 1, 2, 6, 7, 8, 9]], 0.0, atol=1e-7)
+    np.testing.assert_allclose(rates[[3, 4, 5]], [V0, problems.COURSE_CROSSWIND, 0.0], atol=1e-7)
+    assert np.degrees(float(x0[2])) == pytest.approx(np.degrees(np.arctan2(15.0, 200.0)), abs=1e-6)  # the drift
+    # calm air: the same trim has no drift, and no wind in its data
+    calm = problems.f16_data()
+    assert "wind" not in calm and abs(float(calm["initial"][2])) < 1e-15
+
+
+def test_waypoint_misses_follow_the_waypoints_in_order():
+    """A track that passes the second waypoint first and the first later: each is searched from
+    where the one before was passed."""
+    from jaxflight.optimize import problems
+
+    data = {"waypoints": np.array([[0.0, 100.0, 3000.0], [0.0, 0.0, 3000.0]])}
+    east = np.linspace(-50.0, 200.0, 251)  # passes (0, 0) at index 50, then (0, 100) at index 150
+    east = np.concatenate([east, east[::-1]])  # and back: the second waypoint again at index 451
+    north = np.full_like(east, 3.0)
+    h = 3000.0 + np.arange(east.size, dtype=float)
+    miss, dh = problems.waypoint_misses(data, north, east, h)
+    np.testing.assert_allclose(miss, [3.0, 3.0])
+    np.testing.assert_allclose(dh, [150.0, 451.0])
+
+
+def test_the_course_refuses_legs_that_do_not_share_its_segments(tmp_path):
+    from jaxflight import cli
+
+    args = cli.build_parser().parse_args(["optimize", "f16-course", "--out", str(tmp_path / "o"), "--intervals", "50",
+                                          "--segments", "10"])  # fmt: skip
+    with pytest.raises(ValueError, match="--segments 10 must be a multiple of 3"):
+        args.run(args)
+    assert not (tmp_path / "o").exists()

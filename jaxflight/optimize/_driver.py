@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxflight.optimize import _solver
-from jaxflight.optimize._problem import Problem, Transcription, segment_rollout, transcribe
+from jaxflight.optimize._problem import MIN_LEG, Problem, Transcription, node_times, segment_rollout, transcribe
 from jaxflight.optimize._solver import Options, SolveStatus
 
 _COMPILED: dict[int, tuple[Problem, Transcription, Any]] = {}
@@ -75,6 +75,9 @@ class Solution:
         history: per-iteration objective (scaled), violations, optimality, mu, step.
         worst_constraint: the name of the most violated constraint and its scaled value.
         solve_seconds: wall time of the solve, compilation included.
+        problem_name: the problem's name.
+        leg_durations: the legs' durations (n_legs,) (s) of a problem of several legs
+            (:attr:`Problem.legs`); for one leg, the horizon alone.
     """
 
     time: np.ndarray
@@ -91,6 +94,7 @@ class Solution:
     worst_constraint: tuple[str, float]
     solve_seconds: float
     problem_name: str = ""
+    leg_durations: np.ndarray | None = None
 
     @property
     def converged(self) -> bool:
@@ -116,7 +120,8 @@ def _constraint_names(problem: Problem) -> tuple[list[str], list[str]]:
     eq = [f"initial {p.state_names[i]}" for i in fixed]
     eq += [f"initial {n}" for n in p.control_names] if p.initial_control is not None else []
     eq += ["fixed horizon"] if p.horizon is not None else []
-    stage_state = list(p.state_names) + [f"{n} (node continuity)" for n in p.control_names] + ["horizon copy"]
+    legs = ["horizon copy"] if p.n_legs == 1 else [f"duration of leg {i + 1} copy" for i in range(p.n_legs)]
+    stage_state = list(p.state_names) + [f"{n} (node continuity)" for n in p.control_names] + legs
     for k in range(S):
         eq += [f"continuity of {n} at segment {k + 1}/{S}" for n in stage_state]
     eq += [f"terminal {n}" for n in p.terminal_names]
@@ -128,15 +133,23 @@ def _constraint_names(problem: Problem) -> tuple[list[str], list[str]]:
 
     node = rows(p.control_names, p.control_lower, p.control_upper) + rows(p.path_names, p.path_lower, p.path_upper)
     rate = rows([f"rate of {n}" for n in p.control_names], -p.control_rate_limit, p.control_rate_limit)
+    ends = [f"{n} <= 0" for n in p.leg_end_names]
+    starts = set(np.cumsum(p.leg_segments)[:-1].tolist())
     ineq = []
     for k in range(S):
         for j in range(L):
             ineq += [f"{r} at node {k * L + j}" for r in node]
         for j in range(L):
             ineq += [f"{r} in interval {k * L + j}" for r in rate]
+        if ends and p.n_legs > 1:
+            leg = int(np.searchsorted(np.cumsum(p.leg_segments), k, side="right"))
+            ineq += [f"{r} at the end of leg {leg}" if k in starts else f"(no leg ends at segment {k + 1}) {r}" for r in ends]
     ineq += [f"{r} at node {p.intervals}" for r in node]
+    ineq += [f"{r} at the end of leg {p.n_legs}" for r in ends]
     if p.horizon is None:
         ineq += rows(["horizon"], [p.horizon_bounds[0]], [p.horizon_bounds[1]])
+    if p.n_legs > 1:
+        ineq += [f"duration of leg {i + 1} >= {MIN_LEG * p.time_scale:g}" for i in range(p.n_legs)]
     return eq, ineq
 
 
@@ -172,7 +185,8 @@ def guess_from(problem: Problem, solution):
     """An initial guess for ``problem`` from an earlier ``solution`` (a :class:`Solution`, or any
     object with ``time`` (n,) s, ``states`` (n, n_state) and ``controls`` (n, n_control), SI), e.g.
     of a coarser transcription of the same problem: its states and controls interpolated linearly
-    onto ``problem``'s nodes, its horizon kept. A finer transcription (more RK4 steps per interval,
+    onto ``problem``'s nodes, its horizon kept (for a problem of several legs, the solution's
+    ``leg_durations``). A finer transcription (more RK4 steps per interval,
     or more intervals) then starts next to its optimum; solve it with a small ``Options.mu_init``
     (1e-3), so that the barrier does not push it away from its active bounds first."""
     t, x, u = (np.asarray(getattr(solution, k), float) for k in ("time", "states", "controls"))
@@ -184,7 +198,16 @@ def guess_from(problem: Problem, solution):
     if t.size < 2 or not np.all(np.diff(t) > 0) or not (np.all(np.isfinite(x)) and np.all(np.isfinite(u))):
         raise ValueError("the solution to start from needs increasing times and finite states and controls")
     horizon = float(t[-1] - t[0])
-    nodes = t[0] + np.linspace(0.0, horizon, problem.intervals + 1)
+    if problem.n_legs > 1:
+        legs = getattr(solution, "leg_durations", None)
+        legs = None if legs is None else np.asarray(legs, float)
+        if legs is None or legs.shape != (problem.n_legs,) or not abs(float(np.sum(legs)) - horizon) <= 1e-9 * horizon:
+            raise ValueError(f"{problem.name} has {problem.n_legs} legs: the solution to start from needs their durations "
+                             f"(leg_durations, ({problem.n_legs},) s, summing to its horizon), got {legs}")  # fmt: skip
+        nodes = t[0] + np.asarray(node_times(problem, legs))
+        horizon = legs
+    else:
+        nodes = t[0] + np.linspace(0.0, horizon, problem.intervals + 1)
     states = np.stack([np.interp(nodes, t, x[:, i]) for i in range(problem.n_state)], axis=1)
     controls = np.stack([np.interp(nodes, t, u[:, i]) for i in range(problem.n_control)], axis=1)
     return states, controls, horizon if problem.horizon is None else problem.horizon
@@ -208,9 +231,10 @@ def _trajectory(problem: Problem, tr: Transcription, s, c, data):
     L = problem.intervals_per_segment
     u_seg = jnp.concatenate([nodes_u[:-1].reshape(problem.segments, L, -1), nodes_u[L::L][:, None]], axis=1)
     ks = jnp.arange(problem.segments)
-    _, states, _ = jax.vmap(segment_rollout, in_axes=(None, 0, 0, 0, None, None))(problem, ks, starts[:-1], u_seg, T, data)
+    durations = tr.durations(s)
+    _, states, _ = jax.vmap(segment_rollout, in_axes=(None, 0, 0, 0, None, None))(problem, ks, starts[:-1], u_seg, durations, data)
     node_states = jnp.concatenate([states[:, :-1].reshape(-1, problem.n_state), states[-1, -1:]], axis=0)
-    return jnp.arange(problem.intervals + 1) * (T / problem.intervals), node_states, nodes_u, T
+    return node_times(problem, tr.durations(s)), node_states, nodes_u, T
 
 
 def _finish(problem: Problem, tr: Transcription, s, c, data) -> dict:
@@ -219,7 +243,7 @@ def _finish(problem: Problem, tr: Transcription, s, c, data) -> dict:
     ev = _solver.evaluate(tr.program, s, c, data)
     t, states, controls, T = _trajectory(problem, tr, s, c, data)
     return {"objective": _solver._objective(ev), "eq": _solver._equalities(ev, s), "ineq": jnp.concatenate([ev.g.ravel(), ev.gT]),
-            "time": t, "states": states, "controls": controls, "horizon": T}  # fmt: skip
+            "time": t, "states": states, "controls": controls, "horizon": T, "legs": tr.durations(s)}  # fmt: skip
 
 
 def _solution(problem, state, finished: dict, seconds) -> Solution:
@@ -241,6 +265,7 @@ def _solution(problem, state, finished: dict, seconds) -> Solution:
         rms_violation=float(np.sqrt(np.mean(viol**2))) if viol.size else 0.0,
         optimality=float(history["optimality"][-1]) if n else float("nan"), history=history,
         worst_constraint=_worst(problem, eq, ineq), solve_seconds=seconds, problem_name=problem.name,
+        leg_durations=np.asarray(f["legs"]),
     )  # fmt: skip
 
 

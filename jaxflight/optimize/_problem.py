@@ -16,6 +16,10 @@ program of :mod:`jaxflight.optimize._solver`:
 * control bounds and control-rate bounds hold at every control node, path
   constraints at every node after the initial one (which is given, unless some
   of its components are free); terminal constraints at the end;
+* the horizon may be cut into legs of whole segments (``Problem.legs``), each with
+  a duration of its own (free, its intervals evenly spaced in it): a course through
+  waypoints in minimum time, the waypoints held by ``Problem.leg_end`` at the end of
+  every leg; the stage state then carries the legs' durations in place of the horizon;
 * every variable and constraint is divided by its scale.
 
 ``data`` is any PyTree the user's functions read (model params, a wind, a
@@ -76,6 +80,13 @@ class Problem:
         time_scale: typical horizon (s); also its initial guess when free.
         intervals: number of control intervals N.
         segments: number of shooting segments (divides N).
+        legs: the number of segments of each leg (summing to ``segments``), or empty (the
+            default) for one leg. Each leg has a duration of its own (s), free and at least
+            :data:`MIN_LEG` of ``time_scale``; its intervals are evenly spaced in it, and the
+            horizon is the legs' sum. A fixed ``horizon`` fixes that sum.
+        leg_end: ``c(x, u, t, leg, data) -> (n_leg_end,)`` held ``<= 0`` at the end of every leg
+            (``leg`` 0 .. n_legs - 1, an integer array; the last leg ends at the horizon): e.g. a
+            waypoint's capture radius (``leg_end_names``, ``leg_end_scale`` per row).
         substeps: RK4 steps per control interval.
         controls: ``"linear"`` (piecewise linear between nodes) or ``"constant"``.
     """
@@ -110,6 +121,10 @@ class Problem:
     cost_scale: float = 1.0
     horizon: float | None = None
     horizon_bounds: tuple[float, float] = (0.0, np.inf)
+    legs: Sequence[int] = ()
+    leg_end: Callable | None = None
+    leg_end_names: Sequence[str] = ()
+    leg_end_scale: Any = None
     name: str = "problem"
 
     def __post_init__(self):
@@ -163,6 +178,25 @@ class Problem:
         if any(not 0 <= i < nx for i in free):
             raise ValueError(f"initial_free indices must lie in 0..{nx - 1}, got {free}")
         set_(self, "initial_free", free)
+        legs = tuple(self.legs)
+        if any(isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1 for n in legs):
+            raise ValueError(f"legs must be positive numbers of segments, got {legs}")
+        if legs and sum(legs) != self.segments:
+            raise ValueError(f"the legs' segments {legs} sum to {sum(legs)}, not to segments ({self.segments})")
+        set_(self, "legs", tuple(int(n) for n in legs))
+        n_end = len(self.leg_end_names)
+        if (self.leg_end is None) != (n_end == 0):
+            raise ValueError("leg_end and leg_end_names go together: give both or neither")
+        set_(self, "leg_end_scale", _vector(self.leg_end_scale, n_end, "leg_end_scale", 1.0))
+
+    @property
+    def leg_segments(self) -> tuple[int, ...]:
+        """The number of segments of each leg (one leg: all of them)."""
+        return self.legs or (self.segments,)
+
+    @property
+    def n_legs(self) -> int:
+        return len(self.leg_segments)
 
     @property
     def n_state(self) -> int:
@@ -176,6 +210,9 @@ class Problem:
     def intervals_per_segment(self) -> int:
         return self.intervals // self.segments
 
+
+MIN_LEG = 1e-3
+"""The shortest a leg may last, as a fraction of ``Problem.time_scale``."""
 
 BOUND_RELAXATION = 1e-8
 """Every inequality is relaxed by this much (scaled units), as IPOPT's ``bound_relax_factor``:
@@ -212,6 +249,11 @@ class Transcription:
     problem: Problem
     program: StageProgram
 
+    def durations(self, s):
+        """The legs' durations (n_legs,) (s) of the stage variables ``s`` (one leg: the horizon)."""
+        p = self.problem
+        return s[-1, p.n_state + p.n_control :] * p.time_scale
+
     def unpack(self, s, c):
         """Stage variables to (node controls (N+1, nu), segment start states (S+1, nx), T (s)), SI."""
         p = self.problem
@@ -221,29 +263,72 @@ class Transcription:
         nodes = jnp.concatenate([first, rest[:, :-1]], axis=1).reshape(-1, nu)
         nodes = jnp.concatenate([nodes, s[-1:, nx : nx + nu]], axis=0)
         starts = s[:, :nx]
-        return nodes * _trailing(p.control_scale, nodes), starts * _trailing(p.state_scale, starts), s[-1, -1] * p.time_scale
+        return nodes * _trailing(p.control_scale, nodes), starts * _trailing(p.state_scale, starts), jnp.sum(self.durations(s))
 
     def pack(self, node_states, node_controls, horizon):
-        """SI node states (N+1, nx), node controls (N+1, nu) and horizon (s) to stage variables."""
+        """SI node states (N+1, nx), node controls (N+1, nu) and horizon (s) to stage variables.
+
+        For a problem of several legs, ``horizon`` is their durations (n_legs,) (s), or the
+        horizon, shared among the legs in proportion to their intervals."""
         p = self.problem
         L = p.intervals_per_segment
         xs = jnp.asarray(node_states)[::L]
         xs = xs / _trailing(p.state_scale, xs)
         us = jnp.asarray(node_controls)
         us = us / _trailing(p.control_scale, us)
-        tau = jnp.full((xs.shape[0], 1), horizon / p.time_scale, xs.dtype)
+        horizon = jnp.asarray(horizon, xs.dtype)
+        if horizon.ndim == 0:
+            horizon = horizon * jnp.asarray(p.leg_segments, xs.dtype) / p.segments
+        tau = jnp.broadcast_to(_durations(p, horizon) / p.time_scale, (xs.shape[0], p.n_legs))
         s = jnp.concatenate([xs, us[::L], tau], axis=1)
         c = us[1:].reshape(p.segments, L, -1)[:, :, :].reshape(p.segments, -1)
         return s, c
 
 
+def _durations(problem: Problem, horizon):
+    """The legs' durations (n_legs,) (s) of ``horizon``: the horizon itself for one leg."""
+    durations = jnp.reshape(jnp.asarray(horizon), (-1,))
+    if durations.shape[0] != problem.n_legs:
+        raise ValueError(
+            f"{problem.name} has {problem.n_legs} legs: give their durations ({problem.n_legs},) (s), not {jnp.shape(horizon)}"
+        )
+    return durations
+
+
+def segment_clock(problem: Problem, k, horizon):
+    """(interval length, start time) (s) of segment ``k`` (an integer, or an integer array) over
+    ``horizon``: the horizon (s), or for a problem of several legs their durations (n_legs,) (s)."""
+    p = problem
+    durations = _durations(p, horizon)
+    counts = np.asarray(p.leg_segments)
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    k = jnp.asarray(k)
+    later = jnp.reshape(jnp.asarray(first[1:]), (1,) * k.ndim + (-1,))  # explicit: rank promotion may raise
+    leg = jnp.sum(k[..., None] >= later, axis=-1) if p.n_legs > 1 else jnp.zeros_like(k)
+    L = p.intervals_per_segment
+    h_int = durations[leg] / (jnp.asarray(counts, durations.dtype)[leg] * L)
+    before = jnp.concatenate([jnp.zeros(1, durations.dtype), jnp.cumsum(durations)[:-1]])
+    return h_int, before[leg] + (k - jnp.asarray(first)[leg]) * L * h_int
+
+
+def node_times(problem: Problem, horizon):
+    """The times (N+1,) (s) of the control nodes over ``horizon`` (the horizon, or the legs'
+    durations: see :func:`segment_clock`)."""
+    p = problem
+    L = p.intervals_per_segment
+    i = jnp.arange(p.intervals + 1)
+    k = jnp.minimum(i // L, p.segments - 1)
+    h_int, t0 = segment_clock(p, k, horizon)
+    return t0 + (i - k * L) * h_int
+
+
 def segment_rollout(problem: Problem, k, x0, u_nodes, horizon, data):
     """Integrate segment ``k`` from ``x0`` (SI) with node controls ``u_nodes`` (L+1, nu; SI) over
-    horizon ``horizon`` (s). Returns (end state, states at the segment's nodes (L+1, nx),
-    running cost)."""
+    ``horizon``: the horizon (s), or for a problem of several legs their durations (n_legs,) (s).
+    Returns (end state, states at the segment's nodes (L+1, nx), running cost)."""
     p = problem
     L, M = p.intervals_per_segment, p.substeps
-    h_int = horizon / p.intervals
+    h_int, t_start = segment_clock(p, k, horizon)
     dt = h_int / M
     linear = p.controls == "linear"
     running = p.running_cost
@@ -259,7 +344,7 @@ def segment_rollout(problem: Problem, k, x0, u_nodes, horizon, data):
         # one scan over all L * M steps (one loop to differentiate, not two nested ones)
         j, m = i // M, i % M
         ua, ub = u_nodes[j], u_nodes[j + 1]
-        y = rk4_step(lambda tt, yy: field(tt, yy, ua, ub, (k * L + j) * h_int), m * dt, y, dt)
+        y = rk4_step(lambda tt, yy: field(tt, yy, ua, ub, t_start + j * h_int), m * dt, y, dt)
         return y, y[0]
 
     (x_end, J), every = jax.lax.scan(substep, (x0, jnp.zeros((), x0.dtype)), jnp.arange(L * M))
@@ -270,7 +355,7 @@ def segment_rollout(problem: Problem, k, x0, u_nodes, horizon, data):
 def transcribe(problem: Problem) -> Transcription:
     """The stage-structured program of ``problem`` (see the module docstring)."""
     p = problem
-    nx, nu, L, N = p.n_state, p.n_control, p.intervals_per_segment, p.intervals
+    nx, nu, L = p.n_state, p.n_control, p.intervals_per_segment
     Ts = p.time_scale
     rate_scale = np.where(np.isfinite(p.control_rate_limit), p.control_rate_limit, 1.0)
     fixed = np.array([i for i in range(nx) if i not in p.initial_free], dtype=int)
@@ -287,32 +372,53 @@ def transcribe(problem: Problem) -> Transcription:
             rows.append(path_rows)
         return jnp.concatenate(rows, axis=-1)
 
+    m = p.n_legs
+    n_s = nx + nu + m
+    counts = np.asarray(p.leg_segments)
+    leg_starts = np.zeros(p.segments, bool)
+    leg_starts[np.cumsum(counts)[:-1]] = True  # the segments whose first node ends the leg before
+    leg_of = np.repeat(np.arange(m), counts)
+    ends = p.leg_end is not None
+
+    def leg_end_rows(x, u, t, leg, data):
+        c = jnp.asarray(p.leg_end(x, u, t, jnp.asarray(leg), data), x.dtype)
+        return c / jnp.asarray(p.leg_end_scale, x.dtype) - BOUND_RELAXATION
+
     def stage(k, v, data):
         xs, us = jnp.asarray(p.state_scale, v.dtype), jnp.asarray(p.control_scale, v.dtype)  # not float64 constants
-        s, c = v[: nx + nu + 1], v[nx + nu + 1 :]
+        s, c = v[:n_s], v[n_s:]
         x0 = s[:nx] * xs
         u_nodes = jnp.concatenate([s[nx : nx + nu][None], c.reshape(L, nu)], axis=0) * us[None]
-        T = s[-1] * Ts
-        x_end, states, J = segment_rollout(p, k, x0, u_nodes, T, data)
-        t_nodes = (k * L + jnp.arange(L)) * (T / N)
+        durations = s[nx + nu :] * Ts
+        x_end, states, J = segment_rollout(p, k, x0, u_nodes, durations, data)
+        h_int, t0 = segment_clock(p, k, durations)
+        t_nodes = t0 + jnp.arange(L) * h_int
         given = (k == 0) & (jnp.arange(L) == 0) if not p.initial_free else None
         g = [node_rows(states[:-1], u_nodes[:-1], t_nodes, data, given).ravel()]
         if np.isfinite(p.control_rate_limit).any():
-            rate = (u_nodes[1:] - u_nodes[:-1]) / (T / N)
+            rate = (u_nodes[1:] - u_nodes[:-1]) / h_int
             g.append(_bound_rows(rate, -p.control_rate_limit, p.control_rate_limit, rate_scale).ravel())
-        s_next = jnp.concatenate([x_end / xs, c[-nu:], s[-1:]])
+        if ends and m > 1:  # the end of the leg before, where this segment starts one
+            rows = leg_end_rows(x0, u_nodes[0], t0, jnp.maximum(jnp.asarray(leg_of)[k] - 1, 0), data)
+            g.append(jnp.where(jnp.asarray(leg_starts)[k], rows, -1.0))
+        s_next = jnp.concatenate([x_end / xs, c[-nu:], s[nx + nu :]])
         return s_next, jnp.concatenate(g), J / p.cost_scale
 
     def terminal(s, data):
         xs, us = jnp.asarray(p.state_scale, s.dtype), jnp.asarray(p.control_scale, s.dtype)
-        x, u, T = s[:nx] * xs, s[nx : nx + nu] * us, s[-1] * Ts
+        durations = s[nx + nu :] * Ts
+        x, u, T = s[:nx] * xs, s[nx : nx + nu] * us, jnp.sum(durations)
         if p.terminal is not None:
             e = jnp.asarray(p.terminal(x, u, T, data), s.dtype) / jnp.asarray(p.terminal_scale, s.dtype)
         else:
             e = jnp.zeros((0,), s.dtype)
         g = [node_rows(x[None], u[None], T[None], data).ravel()]
+        if ends:
+            g.append(leg_end_rows(x, u, T, m - 1, data))
         if p.horizon is None:
             g.append(_bound_rows(T[None], np.array([p.horizon_bounds[0]]), np.array([p.horizon_bounds[1]]), np.array([Ts])))
+        if m > 1:
+            g.append(_bound_rows(durations, np.full(m, MIN_LEG * Ts), np.full(m, np.inf), np.full(m, Ts)))
         cost = jnp.zeros((), s.dtype)
         if p.minimize_time:
             cost = cost + T
@@ -328,8 +434,8 @@ def transcribe(problem: Problem) -> Transcription:
             us = jnp.asarray(p.control_scale, s.dtype)
             r.append(s[nx : nx + nu] - jnp.asarray(p.initial_control(data), s.dtype) / us)
         if p.horizon is not None:
-            r.append(s[-1:] - p.horizon / Ts)
+            r.append(jnp.sum(s[nx + nu :], keepdims=True) - p.horizon / Ts)
         return jnp.concatenate(r)
 
-    program = StageProgram(stage, terminal, initial, p.segments, nx + nu + 1, L * nu)
+    program = StageProgram(stage, terminal, initial, p.segments, n_s, L * nu)
     return Transcription(problem, program)

@@ -47,6 +47,10 @@ LIFT_SLOPE = 3.6
 alpha (the Stevens & Lewis tables: C_L 0.100 at 0 deg, 1.041 at 15 deg), the guidance's
 conversion of a lift acceleration into alpha."""
 
+MAX_FLIGHT_DT = 0.02
+"""The longest RK4 step (s) of the rigid body's flight: the autopilots' inner loops need 0.02 s,
+whatever step the point mass's transcription took."""
+
 MAX_LAG = 0.25
 """The longest a guided flight may take beyond the optimal horizon, as a fraction of it."""
 
@@ -82,7 +86,8 @@ class PathGuidance:
 def _reference(solution, g: float) -> dict:
     """The optimal path at its nodes for the guidance: time (s), NED position (m), NED velocity
     (m/s), the lift acceleration (m/s^2: the specific force along the wind axes' -z, from the
-    velocity's differences; negative in a push-over) and the controls (rad)."""
+    velocity's differences; negative in a push-over), the controls (rad) and the sideslip (rad,
+    against the inertial velocity: 0 in calm air, the crab in a wind)."""
     t = np.asarray(solution.time, float)
     x = np.asarray(solution.states, float)
     V, gamma, psi = x[:, 0], x[:, 1], x[:, 2]
@@ -94,10 +99,10 @@ def _reference(solution, g: float) -> dict:
                     np.cos(phi) * np.sin(gamma) * np.sin(psi) - np.sin(phi) * np.cos(psi),
                     np.cos(phi) * np.cos(gamma)], axis=1)  # fmt: skip  # -z of the wind axes (phi, gamma, psi), NED
     return {"time": t, "position": pos, "velocity": vel, "lift": np.sum(force * up, axis=1),
-            "controls": np.asarray(solution.controls, float)}  # fmt: skip
+            "controls": np.asarray(solution.controls, float), "beta": x[:, 7]}  # fmt: skip
 
 
-def _guided_field(params, gains, guidance: PathGuidance, reference: dict, base, t, y):
+def _guided_field(params, gains, guidance: PathGuidance, reference: dict, base, wind, t, y):
     """The closed loop of :func:`jaxflight.autopilot.rigid_body_vector_field` under the guidance:
     ``((d state, d sigma), commands)`` for ``y = (ClosedLoopState, sigma)``; ``base`` is the
     schedule of scalars whose alpha and bank the guidance sets."""
@@ -124,29 +129,29 @@ def _guided_field(params, gains, guidance: PathGuidance, reference: dict, base, 
     axes = path_angles((x.u, x.v, x.w), rot.to_ned).wind_axes
     up = -jnp.stack(axes.to_ned(0.0, 0.0, 1.0))  # the lift's direction
     side = jnp.stack(axes.to_ned(0.0, 1.0, 0.0))  # the right wing's, across the velocity
-    qbar = f16.air_data(params, x).dynamic_pressure
+    qbar = f16.air_data(params, x, wind, t).dynamic_pressure
     d_alpha = jnp.clip(params.mass * (demand @ up) / (qbar * params.wing_area * LIFT_SLOPE), -guidance.max_alpha, guidance.max_alpha)
     # tilting the lift by a bank moves the aircraft sideways as lift x bank: the other way when the
     # lift is negative (a push-over), and not at all near zero lift, where min_lift fades it out
     lift = at(reference["lift"])
     d_bank = jnp.clip((demand @ side) * lift / jnp.maximum(lift**2, guidance.min_lift**2), -guidance.max_bank, guidance.max_bank)
     u_ref = at(reference["controls"])
-    commands = base.replace(alpha=u_ref[0] + d_alpha, phi=u_ref[1] + d_bank)
-    d_state, out = autopilot.rigid_body_vector_field(params, gains, state, commands, None, t)
+    commands = base.replace(alpha=u_ref[0] + d_alpha, beta=at(reference["beta"]), phi=u_ref[1] + d_bank)
+    d_state, out = autopilot.rigid_body_vector_field(params, gains, state, commands, wind, t)
     return (d_state, d_sigma), out
 
 
 @functools.partial(jax.jit, static_argnames=("guidance", "n_steps"))
-def _fly_guided(params, gains, initial, base, reference, dt, guidance: PathGuidance, n_steps: int):
+def _fly_guided(params, gains, initial, base, reference, wind, dt, guidance: PathGuidance, n_steps: int):
     """The guided rollout: the trajectory of ``(ClosedLoopState, sigma)``, the commands and the
     :class:`~jaxflight.FlightPath` at every step."""
     from jaxflight import f16, integrate
 
-    field = lambda t, y: _guided_field(params, gains, guidance, reference, base, t, y)  # noqa: E731
+    field = lambda t, y: _guided_field(params, gains, guidance, reference, base, wind, t, y)  # noqa: E731
     traj = integrate.rollout(lambda t, y, _: field(t, y)[0], (initial, jnp.zeros((), dt.dtype)), lambda t, y: 0.0, dt=dt,
-                             n_steps=n_steps, check=lambda t, y: f16.envelope_status(params, y[0].aircraft, None, t))  # fmt: skip
+                             n_steps=n_steps, check=lambda t, y: f16.envelope_status(params, y[0].aircraft, wind, t))  # fmt: skip
     commands = jax.vmap(lambda y, t: field(t, y)[1])(traj.state, traj.time)
-    path = jax.vmap(lambda y, t: f16.flight_path_at(params, y[0].aircraft, None, t))(traj.state, traj.time)
+    path = jax.vmap(lambda y, t: f16.flight_path_at(params, y[0].aircraft, wind, t))(traj.state, traj.time)
     return traj, commands, path
 
 
@@ -155,7 +160,8 @@ class RigidBodyFlight:
     """The rigid body flying an optimal schedule, against the optimal (point-mass) path (SI).
 
     Attributes:
-        time: the rollout's times (s), one per RK4 step (the transcription's step).
+        time: the rollout's times (s), one per RK4 step (the transcription's mean step, at most
+            :data:`MAX_FLIGHT_DT`).
         rigid_body: (n, 6) V, gamma, psi, x north, y east, h of the rigid body.
         path_time: (n,) the point of the optimal path each rigid-body state is compared with,
             as the optimal path's time (s): the guidance's path parameter sigma, or ``time``
@@ -168,6 +174,10 @@ class RigidBodyFlight:
         terminal_names: names of the problem's terminal conditions.
         terminal_point_mass, terminal_rigid_body: the terminal conditions' residuals (SI) of the
             optimal path and of the rigid body at the horizon.
+        leg_end_names: names of the problem's leg-end rows (:attr:`~jaxflight.optimize.Problem.leg_end`).
+        leg_end_point_mass, leg_end_rigid_body: (n_legs, n_leg_end) those rows (held <= 0) of the
+            optimal path at the end of each leg, and of the rigid body where it reaches that point
+            of the path (at the last state it has, if it does not).
         peak_load_factor: the rigid body's largest load factor (g) along -z of its wind axes.
         peak_surfaces: the rigid body's largest |elevator|, |aileron|, |rudder| deflection (rad).
         status: the rigid-body rollout's status name (``ok``, or which limit it crossed).
@@ -192,6 +202,9 @@ class RigidBodyFlight:
     status: str
     rigid_body_attitude: np.ndarray
     point_mass_attitude: np.ndarray
+    leg_end_names: tuple[str, ...] = ()
+    leg_end_point_mass: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))
+    leg_end_rigid_body: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))
 
     def tracks(self) -> list:
         """Both flights as :class:`jaxflight.tacview.Track` s (rigid body blue, point mass red), for
@@ -224,10 +237,14 @@ class RigidBodyFlight:
             + (f", at its end {self.lag:.2f} s after the optimal horizon" if self.lag else "") + "; peak load factor "
             f"{self.peak_load_factor:.2f} g; peak |elevator|, |aileron|, |rudder| "
             + ", ".join(f"{np.degrees(v):.1f}" for v in self.peak_surfaces) + " deg",
-            "terminal residual (point mass / rigid body): "
-            + "; ".join(f"{n} {a:.3g} / {b:.3g}" for n, a, b in zip(self.terminal_names, self.terminal_point_mass,
-                                                                     self.terminal_rigid_body)),
         ]  # fmt: skip
+        if self.terminal_names:
+            rows.append("terminal residual (point mass / rigid body): " + "; ".join(
+                f"{n} {a:.3g} / {b:.3g}" for n, a, b in zip(self.terminal_names, self.terminal_point_mass, self.terminal_rigid_body)))  # fmt: skip
+        if self.leg_end_names:
+            worst = lambda a: ", ".join(f"{v:.3g}" for v in np.max(a, axis=1))  # noqa: E731
+            rows.append(f"leg ends, largest row (<= 0 holds) per leg (point mass / rigid body): "
+                        f"{worst(self.leg_end_point_mass)} / {worst(self.leg_end_rigid_body)}")  # fmt: skip
         return "\n".join(rows)
 
 
@@ -235,11 +252,14 @@ def fly_rigid_body(problem, solution, data: dict, *, f16_params=None, gains=None
                    guidance: PathGuidance | None = PathGuidance()) -> RigidBodyFlight:  # fmt: skip
     """Fly ``solution`` (of an F-16 problem and its ``data``) on the rigid-body F-16.
 
-    The rollout steps at the transcription's RK4 step (horizon / (intervals x substeps)); the
+    The rollout steps at the transcription's mean RK4 step (horizon / (intervals x substeps)), or
+    at :data:`MAX_FLIGHT_DT` where that is longer (the horizon in whole steps); the
     commands are the solution's controls, linear between nodes, at the guidance's point of the
     path and corrected by it (see the module docstring), or without ``guidance`` at the time
-    itself; the throttle is 1. The rigid body starts from its own trim (:func:`jaxflight.f16.trim`)
-    at the initial speed and altitude.
+    itself; the sideslip command is the point mass's sideslip (against the inertial velocity: 0 in
+    calm air, its crab in a wind); the throttle is 1. The rigid body starts from its own trim
+    (:func:`jaxflight.f16.trim`) at the initial airspeed, altitude and heading relative to the air,
+    and flies in the data's wind (``data["wind"]``, if any) as the point mass did.
 
     Args:
         problem, solution, data: an F-16 problem, its :class:`~jaxflight.optimize.Solution` and
@@ -262,15 +282,23 @@ def fly_rigid_body(problem, solution, data: dict, *, f16_params=None, gains=None
         raise TypeError(f"guidance must be a jaxflight.optimize.PathGuidance or None, got {type(guidance).__name__}")
     params = f16.default_params(jnp.float64) if f16_params is None else f16_params
     gains = autopilot.default_gains() if gains is None else gains
+    wind = data.get("wind")
     x0 = np.asarray(data["initial"], float)
-    trim = f16.trim(params, float(x0[0]), float(x0[5]), heading=float(x0[2]))
-    n = problem.intervals * problem.substeps
+    # the rigid body trimmed relative to the air as the point mass was: its inertial velocity less the wind
+    speed, heading = float(x0[0]), float(x0[2])
+    if wind is not None:
+        v = x0[0] * np.array([np.cos(x0[1]) * np.cos(x0[2]), np.cos(x0[1]) * np.sin(x0[2]), -np.sin(x0[1])])
+        v = v - np.asarray(wind(jnp.asarray(0.0), jnp.asarray([x0[3], x0[4], -x0[5]])), float)
+        speed, heading = float(np.linalg.norm(v)), float(np.arctan2(v[1], v[0]))
+    trim = f16.trim(params, speed, float(x0[5]), heading=heading, wind=wind)
+    n = max(problem.intervals * problem.substeps, int(np.ceil(solution.horizon / MAX_FLIGHT_DT)))
     dt = solution.horizon / n
     if guidance is None:
         t = np.arange(n) * dt
         u = np.stack([np.interp(t, solution.time, solution.controls[:, j]) for j in range(2)], axis=1)
-        sched = autopilot.schedule(n * dt, dt, alpha=u[:, 0], beta=0.0, phi=u[:, 1], speed_hold=0.0, thrust=FULL_THRUST)
-        result = autopilot.fly_rigid_body(params, gains, trim.state, sched, dt=dt)
+        beta = np.interp(t, solution.time, solution.states[:, 7])  # the point mass's crab: 0 in calm air
+        sched = autopilot.schedule(n * dt, dt, alpha=u[:, 0], beta=beta, phi=u[:, 1], speed_hold=0.0, thrust=FULL_THRUST)
+        result = autopilot.fly_rigid_body(params, gains, trim.state, sched, dt=dt, wind=wind)
         aircraft, path, commands = result.trajectory.state.aircraft, result.path, result.commands
         time, sigma, code = np.asarray(result.time), np.asarray(result.time), int(np.asarray(result.status))
         end = len(time)
@@ -282,7 +310,7 @@ def fly_rigid_body(problem, solution, data: dict, *, f16_params=None, gains=None
         base = jax.tree.map(lambda a: jnp.asarray(a[0], dtype),
                             autopilot.schedule(dt, dt, alpha=0.0, beta=0.0, phi=0.0, speed_hold=0.0, thrust=FULL_THRUST))  # fmt: skip
         start = autopilot.ClosedLoopState(trim.state, autopilot.rigid_body_autopilot_state(gains, trim.controls, 0.0))
-        traj, commands, path = _fly_guided(params, gains, start, base, _reference(solution, float(params.g)),
+        traj, commands, path = _fly_guided(params, gains, start, base, _reference(solution, float(params.g)), wind,
                                            jnp.asarray(dt, dtype), guidance, int(np.ceil(n * (1.0 + MAX_LAG))))  # fmt: skip
         time, sigma, code = np.asarray(traj.time), np.asarray(traj.state[1]), int(np.asarray(traj.status))
         reached = np.flatnonzero(sigma >= solution.horizon)
@@ -305,7 +333,23 @@ def fly_rigid_body(problem, solution, data: dict, *, f16_params=None, gains=None
     vertical = np.abs(rb[:, 5] - pm[:, 5])
 
     def terminal(x):
+        if problem.terminal is None:
+            return np.zeros(0)
         return np.asarray(problem.terminal(jnp.asarray(x), jnp.asarray(solution.controls[-1]), solution.horizon, data))
+
+    leg_pm, leg_rb = np.zeros((0, 0)), np.zeros((0, 0))
+    if problem.leg_end is not None:
+        ends = np.cumsum(np.asarray(solution.leg_durations, float))
+        at = np.minimum(np.searchsorted(sigma, ends - 1e-9 * solution.horizon), len(sigma) - 1)
+        rb_state = np.concatenate([rb, np.stack([np.interp(sigma, solution.time, solution.states[:, i])
+                                                 for i in range(6, problem.n_state)], axis=1)], axis=1)  # fmt: skip
+        node = np.searchsorted(solution.time, ends - 1e-9 * solution.horizon)
+
+        def rows(x, t, leg):
+            return np.asarray(problem.leg_end(jnp.asarray(x), jnp.asarray(solution.controls[0]), t, jnp.asarray(leg), data))
+
+        leg_pm = np.stack([rows(solution.states[j], solution.time[j], i) for i, j in enumerate(node)])
+        leg_rb = np.stack([rows(rb_state[j], time[j], i) for i, j in enumerate(at)])
 
     last = np.asarray(solution.states[-1], float)
     final = last.copy()
@@ -322,5 +366,6 @@ def fly_rigid_body(problem, solution, data: dict, *, f16_params=None, gains=None
         terminal_point_mass=terminal(last), terminal_rigid_body=terminal(final),
         peak_load_factor=float(np.max(np.asarray(outputs.load_factor))), peak_surfaces=surfaces,
         status="behind_the_path" if code is None else Status(code).name.lower(), rigid_body_attitude=rb_attitude,
-        point_mass_attitude=pm_attitude,
+        point_mass_attitude=pm_attitude, leg_end_names=tuple(problem.leg_end_names), leg_end_point_mass=leg_pm,
+        leg_end_rigid_body=leg_rb,
     )  # fmt: skip

@@ -6,8 +6,9 @@ violated constraint, the transcription, timings), ``DIR/solution.npz`` (node tim
 controls, the per-iteration history), ``DIR/report.md`` and figures (``profile.png``,
 ``states.png``, ``controls.png``, ``convergence.png``; for the F-16 problems also
 ``rigid_body.png`` and ``rigid_body.json``: the optimal schedule flown by the rigid-body F-16 under
-the autopilots, against the optimal path). A killed run leaves
-``DIR/checkpoint.npz`` and resumes from it when started again with the same options.
+the autopilots, against the optimal path; for the course, how both pass its waypoints). A
+killed run leaves ``DIR/checkpoint.npz`` and resumes from it when started again with the same
+options.
 """
 
 from __future__ import annotations
@@ -27,16 +28,21 @@ PROBLEMS = {
     "(point-mass model, flown by the rigid body)",
     "f16-climb": "the F-16's minimum-time climb from 3,000 m, 200 m/s to 9,000 m, 250 m/s, level "
     "(point-mass model, flown by the rigid body)",
+    "f16-course": "the F-16's minimum-time course through three waypoints at 3,000 m in a 15 m/s crosswind "
+    "(point-mass model, flown by the rigid body in the same wind)",
     "robust-approach": "one open-loop command schedule for a crosswind approach, optimised over a batch of drawn winds "
     "(the sweep robust_approach, or --sweep FILE) and judged against the calm-air optimum on fresh winds",
 }
 ROBUST_OPTIONS = ("samples", "judge", "sweep")
 """The options only ``robust-approach`` takes; the transcription's options do not apply to it."""
-DEFAULTS = {"bryson": (1000, 4, 350.0), "f16-reversal": (100, 10, 15.0), "f16-climb": (300, 10, 60.0)}
+DEFAULTS = {"bryson": (1000, 4, 350.0), "f16-reversal": (100, 10, 15.0), "f16-climb": (300, 10, 60.0),
+            "f16-course": (60, 5, 26.0)}
 """Per problem: default intervals, RK4 steps per interval, and the horizon (s) of its initial guess."""
-MAX_RK4_DT = {"bryson": 0.1, "f16-reversal": 0.02, "f16-climb": 0.02}
+MAX_RK4_DT = {"bryson": 0.1, "f16-reversal": 0.02, "f16-climb": 0.02, "f16-course": 0.1}
 """Largest RK4 step (s) a built-in problem may be transcribed with at its initial horizon guess (the
-F-16 problems' rigid-body flight steps at the same dt, and its autopilots' inner loops need 0.02 s)."""
+reversal's and the climb's rigid-body flights step at the same dt, and the autopilots' inner loops
+need 0.02 s; the course's flight steps at most :data:`~jaxflight.optimize.MAX_FLIGHT_DT` whatever
+its transcription)."""
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -54,13 +60,14 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                           f"reversal from and to conditions of your own), or a shipped example's name ({', '.join(problem_examples())})")  # fmt: skip
     opt.add_argument("--out", metavar="DIR", required=True, help="results folder (made if missing; a checkpoint there resumes)")
     opt.add_argument("--intervals", type=positive_int,
-                     help="control intervals (default: bryson 1000, f16-reversal 100, f16-climb 300)")  # fmt: skip
+                     help="control intervals (default: bryson 1000, f16-reversal 100, f16-climb 300, f16-course 60)")  # fmt: skip
     opt.add_argument("--segments", type=positive_int,
                      help="shooting segments, dividing the intervals (default: 5 intervals each, or 1 if 5 does not divide)")  # fmt: skip
-    opt.add_argument("--substeps", type=positive_int, help="RK4 steps per interval (default: bryson 4, F-16 problems 10)")
+    opt.add_argument("--substeps", type=positive_int,
+                     help="RK4 steps per interval (default: bryson 4, f16-course 5, the other F-16 problems 10)")  # fmt: skip
     opt.add_argument("--max-iter", type=positive_int,
-                     help="iterations at most (default: bryson 300, F-16 problems 1500, their BFGS needs more; "
-                          "robust-approach 150 L-BFGS iterations)")  # fmt: skip
+                     help="iterations at most (default: bryson 300, F-16 problems 1500, their BFGS needs more, "
+                          "f16-course 400 with exact Hessians; robust-approach 150 L-BFGS iterations)")  # fmt: skip
     opt.add_argument("--samples", type=positive_int, help="robust-approach: training winds (default 256)")
     opt.add_argument("--judge", type=positive_int, help="robust-approach: fresh winds both schedules are flown on (default 10000)")
     opt.add_argument("--sweep", metavar="FILE",
@@ -115,15 +122,30 @@ def _check(args) -> None:
         args.segments = args.intervals // 5 if args.intervals % 5 == 0 else args.intervals
     if args.intervals % args.segments:
         raise ValueError(f"--segments {args.segments} must divide --intervals {args.intervals}")
+    legs = 1
+    if kind == "f16-course":
+        from jaxflight.optimize.problems import COURSE_WAYPOINTS
+
+        legs = len(COURSE_WAYPOINTS)
+        if args.segments % legs:
+            raise ValueError(f"f16-course shares its segments evenly among its {legs} legs: --segments {args.segments} "
+                             f"must be a multiple of {legs}")  # fmt: skip
     args.warm = None
+    longest = guess_horizon / legs  # the longest leg's duration (s), each leg its share of the intervals
+    if kind == "f16-course":
+        import numpy as np
+
+        points = np.concatenate([[[0.0, 0.0]], np.asarray(COURSE_WAYPOINTS)[:, :2]])
+        longest = float(np.max(np.hypot(*np.diff(points, axis=0).T))) / 200.0
     if args.warm_from is not None:
         args.warm = _warm_start(Path(args.warm_from), kind)
-        guess_horizon = float(args.warm.time[-1])
-    dt, limit = guess_horizon / (args.intervals * args.substeps), MAX_RK4_DT[kind]
+        durations = args.warm.leg_durations if args.warm.leg_durations is not None else [args.warm.time[-1]]
+        longest = float(max(durations))
+    dt, limit = longest * legs / (args.intervals * args.substeps), MAX_RK4_DT[kind]
     if dt > limit:
-        need = math.ceil(guess_horizon / (limit * args.intervals))
-        raise ValueError(f"RK4 step {dt:.3f} s at the initial horizon ({guess_horizon:g} s) exceeds {limit} s: "
-                         f"use --substeps {need} or more intervals")  # fmt: skip
+        need = math.ceil(longest * legs / (limit * args.intervals))
+        where = f"on the initial guess's longest leg ({longest:g} s)" if legs > 1 else f"at the initial horizon ({longest:g} s)"
+        raise ValueError(f"RK4 step {dt:.3f} s {where} exceeds {limit} s: use --substeps {need} or more intervals")
 
 
 def _warm_start(folder: Path, problem: str):
@@ -141,6 +163,7 @@ def _warm_start(folder: Path, problem: str):
         record = json.loads(record_path.read_text())
         with np.load(arrays_path) as f:
             time_s, states, controls = f["time_s"], f["states"], f["controls"]
+            legs = f["leg_durations_s"] if "leg_durations_s" in f.files else None
     except (OSError, ValueError, KeyError) as exc:
         raise ValueError(f"--warm-from {folder}: cannot read its solution ({exc})") from exc
     if problem == "bryson":
@@ -150,7 +173,11 @@ def _warm_start(folder: Path, problem: str):
     if list(record.get("state_names", [])) != list(STATE_NAMES):
         raise ValueError(f"--warm-from {folder}: that solution ({record.get('problem', 'unnamed')}, states "
                          f"{record.get('state_names')}) is not of a {problem} problem")  # fmt: skip
-    return types.SimpleNamespace(time=time_s, states=states, controls=controls, record=record)
+    if record.get("problem") == "f16_waypoint_course" and problem != "f16-course" or (
+        problem == "f16-course" and record.get("problem") != "f16_waypoint_course"
+    ):
+        raise ValueError(f"--warm-from {folder}: that solution is of {record.get('problem')}, not of {problem}")
+    return types.SimpleNamespace(time=time_s, states=states, controls=controls, record=record, leg_durations=legs)
 
 
 def write_outputs(out: Path, problem, solution, transcription: dict, extra: list[str] = ()) -> None:
@@ -165,9 +192,11 @@ def write_outputs(out: Path, problem, solution, transcription: dict, extra: list
                                                               "scaled_value": solution.worst_constraint[1]},
         "solve_seconds": solution.solve_seconds, "transcription": transcription,
         "state_names": list(problem.state_names), "control_names": list(problem.control_names),
+        "leg_durations_s": [float(v) for v in solution.leg_durations],
     }  # fmt: skip
     (out / "solution.json").write_text(json.dumps(record, indent=1) + "\n")
     np.savez(out / "solution.npz", time_s=solution.time, states=solution.states, controls=solution.controls,
+             leg_durations_s=solution.leg_durations,
              **{f"history_{k}": v for k, v in solution.history.items()})  # fmt: skip
     figures = _figures(out, problem, solution)
     lines = [
@@ -259,12 +288,18 @@ def _setup(args):
         data = problems.bryson_data()
         return problem, data, problems.bryson_guess(problem, data), optimize.Options(max_iter=args.max_iter or 300)
     problem, data, guess = problems.f16_problem(args.problem.removeprefix("f16-"), args.intervals, args.segments, args.substeps)
+    if args.problem == "f16-course" and args.warm is None:
+        # BFGS from the straight-line guess does not reach feasibility (1,000 iterations at 60 x 5)
+        return problem, data, guess, optimize.Options(max_iter=args.max_iter or 400, hessian="exact")
     # the point-mass model's second derivatives cost ~20x its Jacobians: BFGS iterations are cheaper
     return problem, data, guess, optimize.Options(max_iter=args.max_iter or 1500, hessian="bfgs")
 
 
-def write_rigid_body(out: Path, flight) -> list[str]:
-    """rigid_body.json and rigid_body.png of a :class:`~jaxflight.optimize.RigidBodyFlight`; the report's lines."""
+def write_rigid_body(out: Path, flight, waypoints: dict | None = None) -> list[str]:
+    """rigid_body.json and rigid_body.png of a :class:`~jaxflight.optimize.RigidBodyFlight`; the report's lines.
+
+    ``waypoints``: for a course, how both flights pass its waypoints: ``{"point_mass": (misses,
+    altitude errors), "rigid_body": (...)}`` (m, :func:`~jaxflight.optimize.problems.waypoint_misses`)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -279,6 +314,9 @@ def write_rigid_body(out: Path, flight) -> list[str]:
         "terminal": {n: {"point_mass": float(a), "rigid_body": float(b)}
                      for n, a, b in zip(flight.terminal_names, flight.terminal_point_mass, flight.terminal_rigid_body)},
     }  # fmt: skip
+    if waypoints is not None:
+        record["waypoints"] = {who: {"closest_horizontal_m": [float(v) for v in miss], "altitude_error_m": [float(v) for v in dh]}
+                               for who, (miss, dh) in waypoints.items()}  # fmt: skip
     (out / "rigid_body.json").write_text(json.dumps(record, indent=1) + "\n")
     from jaxflight import tacview
 
@@ -308,7 +346,13 @@ def write_rigid_body(out: Path, flight) -> list[str]:
     plt.close(fig)
     how = ("autopilots of the comparison study, an outer loop following the optimal path" if flight.guided
            else "autopilots of the comparison study, the optimal commands alone")  # fmt: skip
-    return [f"## Flown by the rigid-body F-16 ({how})", "", "```", flight.summary(), "```", "",
+    lines = []
+    if waypoints is not None:
+        lines = ["| waypoint | point mass: closest (m) / altitude error (m) | rigid body: closest (m) / altitude error (m) |",
+                 "|---|---|---|"] + [
+            f"| {i + 1} | {a:.1f} / {b:+.1f} | {c:.1f} / {d:+.1f} |"
+            for i, (a, b, c, d) in enumerate(zip(*waypoints["point_mass"], *waypoints["rigid_body"]))] + [""]  # fmt: skip
+    return [f"## Flown by the rigid-body F-16 ({how})", "", "```", flight.summary(), "```", "", *lines,
             "![rigid_body](rigid_body.png)", "",
             "Both flights as a Tacview replay (ACMI 2.2): `trajectory.acmi`."]  # fmt: skip
 
@@ -339,14 +383,22 @@ def run_command(args: argparse.Namespace) -> int:
     solution = optimize.solve(problem, guess, data, options=options, progress=not args.quiet, checkpoint=checkpoint)
     transcription = {"intervals": args.intervals, "segments": args.segments, "substeps": args.substeps,
                      "rk4_dt_s": solution.horizon / (args.intervals * args.substeps), "hessian": options.hessian,
-                     "warm_from": None if args.warm is None else str(Path(args.warm_from).resolve())}  # fmt: skip
+                     "warm_from": None if args.warm_from is None else str(Path(args.warm_from).resolve())}  # fmt: skip
     if args.spec is not None:
         transcription["problem_file"] = {"source": args.spec.source, "title": args.spec.title, "kind": args.spec.kind,
                                          "params_at": list(args.spec.params_at)}  # fmt: skip
     extra = []
     if args.spec is not None or args.problem.startswith("f16"):
         flight = optimize.fly_rigid_body(problem, solution, data, guidance=None if args.unguided else optimize.PathGuidance())
-        extra = write_rigid_body(out, flight)
+        waypoints = None
+        if "waypoints" in data:
+            from jaxflight.optimize.problems import waypoint_misses
+
+            waypoints = {"point_mass": waypoint_misses(data, *solution.states[:, 3:6].T),
+                         "rigid_body": waypoint_misses(data, *flight.rigid_body[:, 3:6].T)}  # fmt: skip
+            print("waypoints, closest horizontal distance (m), point mass / rigid body: " + "; ".join(
+                f"{a:.1f} / {b:.1f}" for a, b in zip(waypoints["point_mass"][0], waypoints["rigid_body"][0])))  # fmt: skip
+        extra = write_rigid_body(out, flight, waypoints)
         print(flight.summary())
     write_outputs(out, problem, solution, transcription, extra)
     print(solution.message())

@@ -2,15 +2,20 @@
 
     bryson_min_time_climb: Bryson's minimum time to climb of a supersonic
         interceptor (:mod:`jaxflight.bryson`), the solver's external check.
+    f16_heading_reversal, f16_min_time_climb, f16_waypoint_course: the F-16 with the paper's
+        point-mass model (shipped calibration): a 180 deg reversal, a climb, and a course
+        through waypoints in a crosswind, all in minimum time.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import jax.numpy as jnp
 import numpy as np
 
 from jaxflight import bryson
-from jaxflight.optimize._problem import Problem
+from jaxflight.optimize._problem import Problem, node_times
 
 
 def bryson_data(params: bryson.Params | None = None, initial_mass=None, final_altitude=None, dtype=jnp.float64) -> dict:
@@ -85,9 +90,10 @@ F16_STATE_NAMES = (
 state, which at full throttle is a known function of time (:func:`jaxflight.engine.power_history`)."""
 F16_CONTROL_NAMES = ("alpha_c (rad)", "phi_c (rad)")
 """The controls of the F-16 problems: the point-mass model's alpha and bank commands. The sideslip
-command is 0 (coordinated flight: the point mass would use the tables' side force at the sideslip
-limits to roll faster, which the rigid body's rudder cannot give), the thrust command is above
-the engine's maximum (full afterburner, throttle 1)."""
+command keeps the flight coordinated, zero sideslip relative to the air (:func:`f16_sideslip_command`:
+the point mass would use the tables' side force at the sideslip limits to roll faster, which the
+rigid body's rudder cannot give), the thrust command is above the engine's maximum (full
+afterburner, throttle 1)."""
 _PM_FIELDS = ("V", "gamma", "psi", "x", "y", "h", "alpha", "beta", "phi", "phi_rate")
 POWER_DT = 1e-3
 """Step (s) of the tabulated power history of the F-16 problems."""
@@ -97,8 +103,8 @@ _POWER_SPAN = 12.0  # s: by then the power is within 1e-9 % of 100 from any star
 
 
 def f16_problem(name: str, intervals: int, segments: int, substeps: int):
-    """(problem, data, guess) of a built-in F-16 problem by name, ``"reversal"`` or ``"climb"``,
-    with the data and guess its docstring pairs it with."""
+    """(problem, data, guess) of a built-in F-16 problem by name, ``"reversal"``, ``"climb"`` or
+    ``"course"``, with the data and guess its docstring pairs it with."""
     if name == "reversal":
         problem = f16_heading_reversal(intervals, segments, substeps)
         data = f16_data()
@@ -107,12 +113,21 @@ def f16_problem(name: str, intervals: int, segments: int, substeps: int):
         problem = f16_min_time_climb(intervals, segments, substeps)
         data = f16_data(params_at=F16_CLIMB_PARAMS_AT)
         return problem, data, f16_climb_guess(problem, data)
-    raise ValueError(f"unknown F-16 problem {name!r}: 'reversal' or 'climb'")
+    if name == "course":
+        problem = f16_waypoint_course(intervals, segments, substeps)
+        data = f16_course_data()
+        return problem, data, f16_course_guess(problem, data)
+    raise ValueError(f"unknown F-16 problem {name!r}: 'reversal', 'climb' or 'course'")
 
 
-def f16_data(altitude: float = 3000.0, airspeed: float = 200.0, *, params=None, params_at=None, dtype=jnp.float64) -> dict:
+def f16_data(altitude: float = 3000.0, airspeed: float = 200.0, *, params=None, params_at=None, wind=None,
+             dtype=jnp.float64) -> dict:  # fmt: skip
     """The data of an F-16 problem starting in trimmed level flight at ``altitude`` (m) and
-    ``airspeed`` (m/s), heading north.
+    ``airspeed`` (m/s, relative to the air), heading north relative to the air.
+
+    ``wind``: a constant :class:`~jaxflight.Wind` the problem is flown in (default calm; the
+    data then holds no wind, and the problems' programs none); the trim is relative to the air,
+    so the initial course is the air's heading plus the drift.
 
     ``params``: point-mass params (default the shipped calibration at ``params_at``, an
     (altitude m, airspeed m/s) pair, default the start condition; the tables interpolated by
@@ -127,7 +142,7 @@ def f16_data(altitude: float = 3000.0, airspeed: float = 200.0, *, params=None, 
     if params is None:
         h, v = params_at if params_at is not None else (altitude, airspeed)
         params = pm.calibrated_params(h, v, dtype=dtype).smooth()
-    trim = pm.trim(params, airspeed, altitude)
+    trim = pm.trim(params, airspeed, altitude, wind=wind)
     state = trim.state
     if state.phi_rate is None:
         state = state.replace(phi_rate=jnp.zeros((), dtype))
@@ -136,7 +151,7 @@ def f16_data(altitude: float = 3000.0, airspeed: float = 200.0, *, params=None, 
         "initial": jnp.stack([jnp.asarray(getattr(state, n), dtype) for n in _PM_FIELDS]),
         "initial_command": jnp.stack([jnp.asarray(trim.command.alpha, dtype), jnp.asarray(trim.command.phi, dtype)]),
         "power": engine.power_history(jnp.asarray(trim.state.power, dtype), 1.0, _POWER_SPAN, POWER_DT),
-    }  # fmt: skip
+    } | ({} if wind is None else {"wind": wind})  # fmt: skip
 
 
 def f16_state(x, t, data):
@@ -154,28 +169,53 @@ def f16_state(x, t, data):
     return pm.State(power=power, **fields)
 
 
-def _f16_command(u):
+def _f16_command(u, beta_c):
     from jaxflight import point_mass as pm
 
-    return pm.Command(u[0], jnp.zeros((), u.dtype), u[1], jnp.asarray(FULL_THRUST, u.dtype))
+    return pm.Command(u[0], beta_c, u[1], jnp.asarray(FULL_THRUST, u.dtype))
+
+
+def f16_sideslip_command(x, u, t, data):
+    """The sideslip command (rad) of the F-16 problems: coordinated flight, zero sideslip
+    relative to the air. In calm air that is 0. In a wind it is the state's sideslip less its
+    air-relative sideslip beta_eff (the state's angles are against the inertial velocity): the
+    crab, which the point mass's sideslip lag then follows (d beta / dt = -beta_eff / tau_beta)."""
+    from jaxflight import point_mass as pm
+
+    wind = data.get("wind")
+    if wind is None:
+        return jnp.zeros((), x.dtype)
+    aux = pm.loads(data["params"], f16_state(x, t, data), u[0], wind, t)
+    return x[7] - aux.air.beta
 
 
 def _f16_dynamics(x, u, t, data):
     from jaxflight import point_mass as pm
 
-    rates, _ = pm.vector_field(data["params"], f16_state(x, t, data), _f16_command(u))
+    state = f16_state(x, t, data)
+    command = _f16_command(u, f16_sideslip_command(x, u, t, data))
+    rates, _ = pm.vector_field(data["params"], state, command, data.get("wind"), t)
     zero = jnp.zeros((), x.dtype)
     return jnp.stack([zero if getattr(rates, n) is None else getattr(rates, n) for n in _PM_FIELDS])
 
 
 def _f16_path(x, u, t, data):
+    return _f16_path_rows(x, u, t, data, False)
+
+
+def _f16_path_mach(x, u, t, data):
+    return _f16_path_rows(x, u, t, data, True)
+
+
+def _f16_path_rows(x, u, t, data, mach: bool):
+    """Load factor (g), alpha_eff, beta_eff (rad), h (m), and with ``mach`` the Mach number."""
     from jaxflight import point_mass as pm
 
     p = data["params"]
     state = f16_state(x, t, data)
-    aux = pm.loads(p, state, u[0])
+    aux = pm.loads(p, state, u[0], data.get("wind"), t)
     load = (aux.lift_prime + aux.thrust * jnp.sin(state.alpha)) / (p.mass * p.g)
-    return jnp.stack([load, aux.air.alpha, aux.air.beta, x[5]])
+    return jnp.stack([load, aux.air.alpha, aux.air.beta, x[5]] + ([aux.air.mach] if mach else []))
 
 
 _DEG = np.pi / 180.0
@@ -187,8 +227,9 @@ _F16_PATH_NAMES = ("load factor (g)", "alpha_eff (rad)", "beta_eff (rad)", "h (m
 
 
 def _f16_base_problem(name, terminal, terminal_names, terminal_scale, *, max_load_factor, intervals, segments, substeps,
-                 time_scale, horizon_bounds, altitude_floor=100.0) -> Problem:  # fmt: skip
+                 time_scale, horizon_bounds, altitude_floor=100.0, max_mach=None) -> Problem:  # fmt: skip
     # the calibrated tables span alpha_eff -10 .. 20 deg and beta_eff -7.5 .. 7.5 deg
+    mach = [] if max_mach is None else [max_mach]
     return Problem(
         dynamics=_f16_dynamics, state_names=F16_STATE_NAMES, control_names=F16_CONTROL_NAMES,
         initial_state=lambda data: data["initial"], initial_control=lambda data: data["initial_command"],
@@ -196,9 +237,11 @@ def _f16_base_problem(name, terminal, terminal_names, terminal_scale, *, max_loa
         control_scale=[0.1, 1.0], time_scale=time_scale,
         intervals=intervals, segments=segments, substeps=substeps,
         control_lower=[-10.0 * _DEG, -np.pi], control_upper=[20.0 * _DEG, np.pi],
-        control_rate_limit=F16_COMMAND_RATE_LIMIT, path=_f16_path, path_names=_F16_PATH_NAMES,
-        path_lower=[-3.0, -10.0 * _DEG, -7.5 * _DEG, altitude_floor], path_upper=[max_load_factor, 20.0 * _DEG, 7.5 * _DEG, np.inf],
-        path_scale=[max_load_factor, 0.1, 0.1, 3000.0],
+        control_rate_limit=F16_COMMAND_RATE_LIMIT, path=_f16_path if max_mach is None else _f16_path_mach,
+        path_names=_F16_PATH_NAMES + (("Mach",) if mach else ()),
+        path_lower=[-3.0, -10.0 * _DEG, -7.5 * _DEG, altitude_floor] + [-np.inf] * len(mach),
+        path_upper=[max_load_factor, 20.0 * _DEG, 7.5 * _DEG, np.inf] + mach,
+        path_scale=[max_load_factor, 0.1, 0.1, 3000.0] + [1.0] * len(mach),
         terminal=terminal, terminal_names=terminal_names, terminal_scale=terminal_scale,
         minimize_time=True, cost_scale=time_scale, horizon=None, horizon_bounds=horizon_bounds, name=name,
     )  # fmt: skip
@@ -275,3 +318,113 @@ def f16_climb_guess(problem: Problem, data: dict, final_altitude: float = 9000.0
     states = jnp.tile(x0, (N + 1, 1)).at[:, 0].set(V).at[:, 1].set(gamma).at[:, 3].set(x).at[:, 5].set(h).at[:, 6].set(alpha)
     controls = jnp.tile(jnp.asarray([alpha, 0.0], x0.dtype), (N + 1, 1))
     return states, controls, jnp.asarray(horizon, x0.dtype)
+
+
+COURSE_WAYPOINTS = ((1500.0, 900.0, 3000.0), (300.0, 1900.0, 3000.0), (1500.0, 2900.0, 3000.0))
+"""The waypoints (north m, east m, altitude m) of the built-in course, from the origin heading
+north: a zigzag with a turn right of about 110 deg after the first waypoint and one left of about
+100 deg after the second, 4.9 km in straight lines."""
+COURSE_CROSSWIND = 15.0
+"""Wind (m/s) of the built-in course, from the west (blowing east): across its first leg, behind
+its second."""
+COURSE_RADIUS = 50.0
+"""Horizontal capture radius (m) of the course's waypoints."""
+COURSE_ALTITUDE_TOLERANCE = 30.0
+"""The largest altitude error (m) at a waypoint of the course."""
+COURSE_MAX_MACH = 0.9
+"""The courses' Mach limit, below the envelope's (Mach 1, the end of the thrust tables). At full
+afterburner a course of long straight legs runs past it: one of 8.6 km with two turns of 90 and
+110 deg reached Mach 1.24 (406 m/s) by its last waypoint, where the calibration (150-250 m/s)
+has 28 % less drag than the rigid body (``benchmarks/trim_drag.py``). The built-in course's
+turns keep it near 220 m/s, the limit inactive."""
+
+
+def f16_course_data(waypoints=COURSE_WAYPOINTS, crosswind: float = COURSE_CROSSWIND, altitude: float = 3000.0,
+                    airspeed: float = 200.0, dtype=jnp.float64) -> dict:  # fmt: skip
+    """The data of :func:`f16_waypoint_course`: :func:`f16_data` at ``altitude`` (m), ``airspeed``
+    (m/s) in a constant wind of ``crosswind`` (m/s) from the west, and ``waypoints`` (n, 3):
+    north (m), east (m), altitude (m) of each."""
+    from jaxflight.wind import Wind
+
+    points = np.asarray(waypoints, float)
+    if points.ndim != 2 or points.shape[1] != 3 or not np.all(np.isfinite(points)):
+        raise ValueError(f"waypoints must be finite (north m, east m, altitude m) rows, got shape {points.shape}")
+    data = f16_data(altitude, airspeed, wind=Wind.constant(east=jnp.asarray(crosswind, dtype)), dtype=dtype)
+    return data | {"waypoints": jnp.asarray(points, dtype)}
+
+
+def waypoint_misses(data: dict, north, east, altitude) -> tuple[np.ndarray, np.ndarray]:
+    """How a track (arrays of north, east, altitude, m) passes the waypoints of ``data``, in order:
+    the closest horizontal distance (m) to each, and the altitude error (m) there. The search for
+    each waypoint starts where the previous one was passed."""
+    points = np.asarray(data["waypoints"], float)
+    n, e, h = (np.asarray(a, float) for a in (north, east, altitude))
+    start, miss, error = 0, [], []
+    for wn, we, wh in points:
+        d = np.hypot(n[start:] - wn, e[start:] - we)
+        i = start + int(np.argmin(d))
+        miss.append(float(d[i - start]))
+        error.append(float(h[i] - wh))
+        start = i
+    return np.asarray(miss), np.asarray(error)
+
+
+def f16_waypoint_course(intervals: int = 120, segments: int = 24, substeps: int = 20, *, legs=None,
+                        radius: float = COURSE_RADIUS, altitude_tolerance: float = COURSE_ALTITUDE_TOLERANCE,
+                        waypoints: int = len(COURSE_WAYPOINTS), max_load_factor: float = 7.0,
+                        max_mach: float = COURSE_MAX_MACH) -> Problem:  # fmt: skip
+    """The F-16's minimum-time course through ``waypoints`` waypoints in a crosswind (the paper's
+    point-mass model, shipped calibration, at full afterburner): from trimmed level flight
+    (:func:`f16_course_data`, default 3,000 m, 200 m/s, 15 m/s from the west) through each
+    waypoint of the data in order, within ``radius`` (m) horizontally and ``altitude_tolerance``
+    (m) vertically, the course ending at the last; load factor at most ``max_load_factor`` (g),
+    Mach at most ``max_mach`` (:data:`COURSE_MAX_MACH`), alpha_eff, beta_eff within the tables. One leg per waypoint, each with a free duration of its
+    own (:attr:`~jaxflight.optimize.Problem.legs`; ``legs``: segments per leg, default an even
+    share). Pair it with :func:`f16_course_data` and :func:`f16_course_guess`."""
+    legs = tuple(legs) if legs is not None else None
+    if legs is None:
+        if segments % waypoints:
+            raise ValueError(f"the course's {waypoints} legs share its {segments} segments evenly: give segments a multiple "
+                             f"of {waypoints}, or legs")  # fmt: skip
+        legs = (segments // waypoints,) * waypoints
+    if len(legs) != waypoints:
+        raise ValueError(f"legs {legs} must give the segments of each of the {waypoints} legs")
+    if not (radius > 0 and altitude_tolerance > 0):
+        raise ValueError(f"radius and altitude_tolerance must be positive (m), got {radius}, {altitude_tolerance}")
+
+    def leg_end(x, u, t, leg, data):
+        # the distance grows linearly away from the waypoint (a squared one would make a guess
+        # 1 km off look 400 times worse than the radius), smoothed within 1 m of its centre
+        w = data["waypoints"][leg]
+        distance = jnp.sqrt((x[3] - w[0]) ** 2 + (x[4] - w[1]) ** 2 + 1.0)
+        dh = x[5] - w[2]
+        return jnp.stack([distance - radius, dh - altitude_tolerance, -dh - altitude_tolerance])
+
+    base = _f16_base_problem(
+        "f16_waypoint_course", None, (), None, max_load_factor=max_load_factor, intervals=intervals, segments=segments,
+        substeps=substeps, time_scale=40.0, horizon_bounds=(3.0, 600.0), max_mach=max_mach,
+    )  # fmt: skip
+    return dataclasses.replace(
+        base, legs=legs, leg_end=leg_end, leg_end_scale=[radius, altitude_tolerance, altitude_tolerance],
+        leg_end_names=("distance from the waypoint - radius (m)", "altitude error - tolerance (m)",
+                       "-altitude error - tolerance (m)"),
+    )  # fmt: skip
+
+
+def f16_course_guess(problem: Problem, data: dict, speed: float = 210.0):
+    """Straight legs from waypoint to waypoint at ``speed`` (m/s), level, the trim's alpha, wings
+    level; each leg's duration its length over the speed."""
+    x0 = data["initial"]
+    points = np.concatenate([np.asarray(x0[jnp.asarray([3, 4, 5])], float)[None], np.asarray(data["waypoints"], float)])
+    lengths = np.hypot(*np.diff(points[:, :2], axis=0).T)
+    durations = lengths / speed
+    t = np.asarray(node_times(problem, durations))
+    ends = np.concatenate([[0.0], np.cumsum(durations)])
+    states = np.tile(np.asarray(x0, float), (problem.intervals + 1, 1))
+    for i, name in ((3, 0), (4, 1), (5, 2)):
+        states[:, i] = np.interp(t, ends, points[:, name])
+    headings = np.unwrap(np.arctan2(*np.diff(points[:, :2], axis=0).T[::-1]))
+    leg = np.minimum(np.searchsorted(ends, t, side="right") - 1, len(durations) - 1)
+    states[:, 0], states[:, 2] = speed, headings[leg]
+    controls = np.tile(np.asarray(data["initial_command"], float), (problem.intervals + 1, 1))
+    return jnp.asarray(states, x0.dtype), jnp.asarray(controls, x0.dtype), jnp.asarray(durations, x0.dtype)
