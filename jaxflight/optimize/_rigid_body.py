@@ -345,11 +345,13 @@ def fly_rigid_body(problem, solution, data: dict, *, f16_params=None, gains=None
                                                  for i in range(6, problem.n_state)], axis=1)], axis=1)  # fmt: skip
         node = np.searchsorted(solution.time, ends - 1e-9 * solution.horizon)
 
-        def rows(x, t, leg):
-            return np.asarray(problem.leg_end(jnp.asarray(x), jnp.asarray(solution.controls[0]), t, jnp.asarray(leg), data))
+        def rows(x, u, t, leg):
+            return np.asarray(problem.leg_end(jnp.asarray(x), jnp.asarray(u), t, jnp.asarray(leg), data))
 
-        leg_pm = np.stack([rows(solution.states[j], solution.time[j], i) for i, j in enumerate(node)])
-        leg_rb = np.stack([rows(rb_state[j], time[j], i) for i, j in enumerate(at)])
+        # each at its own point: the optimal path's node, the rigid body's first state past it
+        leg_pm = np.stack([rows(solution.states[j], solution.controls[j], solution.time[j], i) for i, j in enumerate(node)])
+        u_rb = np.stack([np.interp(sigma, solution.time, solution.controls[:, i]) for i in range(problem.n_control)], axis=1)
+        leg_rb = np.stack([rows(rb_state[j], u_rb[j], time[j], i) for i, j in enumerate(at)])
 
     last = np.asarray(solution.states[-1], float)
     final = last.copy()

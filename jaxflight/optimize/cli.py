@@ -133,10 +133,9 @@ def _check(args) -> None:
     args.warm = None
     longest = guess_horizon / legs  # the longest leg's duration (s), each leg its share of the intervals
     if kind == "f16-course":
-        import numpy as np
+        from jaxflight.optimize.problems import course_leg_lengths
 
-        points = np.concatenate([[[0.0, 0.0]], np.asarray(COURSE_WAYPOINTS)[:, :2]])
-        longest = float(np.max(np.hypot(*np.diff(points, axis=0).T))) / 200.0
+        longest = float(max(course_leg_lengths((0.0, 0.0), COURSE_WAYPOINTS))) / 200.0
     if args.warm_from is not None:
         args.warm = _warm_start(Path(args.warm_from), kind)
         durations = args.warm.leg_durations if args.warm.leg_durations is not None else [args.warm.time[-1]]
@@ -173,9 +172,7 @@ def _warm_start(folder: Path, problem: str):
     if list(record.get("state_names", [])) != list(STATE_NAMES):
         raise ValueError(f"--warm-from {folder}: that solution ({record.get('problem', 'unnamed')}, states "
                          f"{record.get('state_names')}) is not of a {problem} problem")  # fmt: skip
-    if record.get("problem") == "f16_waypoint_course" and problem != "f16-course" or (
-        problem == "f16-course" and record.get("problem") != "f16_waypoint_course"
-    ):
+    if (record.get("problem") == "f16_waypoint_course") != (problem == "f16-course"):
         raise ValueError(f"--warm-from {folder}: that solution is of {record.get('problem')}, not of {problem}")
     return types.SimpleNamespace(time=time_s, states=states, controls=controls, record=record, leg_durations=legs)
 

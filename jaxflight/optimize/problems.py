@@ -175,26 +175,24 @@ def _f16_command(u, beta_c):
     return pm.Command(u[0], beta_c, u[1], jnp.asarray(FULL_THRUST, u.dtype))
 
 
-def f16_sideslip_command(x, u, t, data):
-    """The sideslip command (rad) of the F-16 problems: coordinated flight, zero sideslip
-    relative to the air. In calm air that is 0. In a wind it is the state's sideslip less its
-    air-relative sideslip beta_eff (the state's angles are against the inertial velocity): the
-    crab, which the point mass's sideslip lag then follows (d beta / dt = -beta_eff / tau_beta)."""
-    from jaxflight import point_mass as pm
-
-    wind = data.get("wind")
-    if wind is None:
+def f16_sideslip_command(x, aux, data):
+    """The sideslip command (rad) of the F-16 problems at state ``x`` with its loads ``aux``
+    (:func:`jaxflight.point_mass.loads`): coordinated flight, zero sideslip relative to the air.
+    In calm air that is 0. In a wind it is the state's sideslip less its air-relative sideslip
+    beta_eff (the state's angles are against the inertial velocity): the crab, which the point
+    mass's sideslip lag then follows (d beta / dt = -beta_eff / tau_beta)."""
+    if data.get("wind") is None:
         return jnp.zeros((), x.dtype)
-    aux = pm.loads(data["params"], f16_state(x, t, data), u[0], wind, t)
     return x[7] - aux.air.beta
 
 
 def _f16_dynamics(x, u, t, data):
     from jaxflight import point_mass as pm
 
+    # the loads once: the sideslip command reads them, and they do not depend on it
     state = f16_state(x, t, data)
-    command = _f16_command(u, f16_sideslip_command(x, u, t, data))
-    rates, _ = pm.vector_field(data["params"], state, command, data.get("wind"), t)
+    aux = pm.loads(data["params"], state, u[0], data.get("wind"), t)
+    rates = pm.rates(data["params"], state, _f16_command(u, f16_sideslip_command(x, aux, data)), aux)
     zero = jnp.zeros((), x.dtype)
     return jnp.stack([zero if getattr(rates, n) is None else getattr(rates, n) for n in _PM_FIELDS])
 
@@ -411,13 +409,19 @@ def f16_waypoint_course(intervals: int = 120, segments: int = 24, substeps: int 
     )  # fmt: skip
 
 
+def course_leg_lengths(start, waypoints) -> np.ndarray:
+    """The straight-line horizontal length (m) of each leg of a course from ``start`` (north m,
+    east m) through ``waypoints`` (rows of north m, east m, ...)."""
+    points = np.concatenate([np.asarray(start, float)[None, :2], np.asarray(waypoints, float)[:, :2]])
+    return np.hypot(*np.diff(points, axis=0).T)
+
+
 def f16_course_guess(problem: Problem, data: dict, speed: float = 210.0):
     """Straight legs from waypoint to waypoint at ``speed`` (m/s), level, the trim's alpha, wings
     level; each leg's duration its length over the speed."""
     x0 = data["initial"]
     points = np.concatenate([np.asarray(x0[jnp.asarray([3, 4, 5])], float)[None], np.asarray(data["waypoints"], float)])
-    lengths = np.hypot(*np.diff(points[:, :2], axis=0).T)
-    durations = lengths / speed
+    durations = course_leg_lengths(points[0], points[1:]) / speed
     t = np.asarray(node_times(problem, durations))
     ends = np.concatenate([[0.0], np.cumsum(durations)])
     states = np.tile(np.asarray(x0, float), (problem.intervals + 1, 1))
