@@ -15,9 +15,18 @@ What is measured (one process, float64, the shipped sweep ``robust_approach``):
   miss; and a 10-iteration float32 optimisation on 64 winds. (A float32 sweep draws other winds:
   JAX's random numbers depend on the dtype.)
 
+* the rigid body (``--rigid-body N``, from the saved results): the saved calm-air and robust
+  schedules, and the robust schedule of the other channel set (all four channels, or the default
+  alpha, bank and thrust without sideslip; the same 256 training winds), each flown on the first N fresh winds by the rigid-body F-16 under the
+  autopilots of the comparison study (dt 0.01 s) and by the point mass: the misses of both models
+  in the same winds, the largest distance between their flights, the rigid body's peak load
+  factor and surface commands; the new schedule also on the ``--judge`` fresh winds. With
+  ``--out DIR`` a rerun resumes (the new optimisation and the sweeps from what DIR holds).
+
 Run:
     python benchmarks/robust_approach.py --json benchmarks/results/robust_approach.json
     python benchmarks/robust_approach.py --float32-only --json benchmarks/results/robust_approach_float32.json
+    python benchmarks/robust_approach.py --rigid-body 2000 --out runs/robust_rb --json benchmarks/results/robust_approach_rigid_body.json
 """
 
 from __future__ import annotations
@@ -95,6 +104,82 @@ def float32_accuracy(base, saved: dict) -> dict:
     return out
 
 
+def _saved_schedule(saved: dict, name: str, threshold) -> optimize.RobustSchedule:
+    r = saved[name]
+    return optimize.RobustSchedule(
+        times=tuple(r["times_s"]), commands={k: tuple(v) for k, v in r["commands"].items()}, objective=r["objective_m"],
+        status=r["status"], iterations=r["iterations"], history={}, training=r["training"], samples=(),
+        seed=r["training_seed"], spread=1.0, threshold=threshold, tables="table1", seconds=r["optimisation_s"],
+    )  # fmt: skip
+
+
+def rigid_body(base, saved: dict, n: int, judge: int, max_iter: int, root: Path) -> dict:
+    """The saved schedules, and the robust one of the other channel set (all four, or the default
+    without sideslip) optimised here, flown by both models (see the module notes)."""
+    import json
+
+    import numpy as np
+
+    threshold = optimize.Threshold(saved["threshold_m"])
+    schedules = {"nominal": _saved_schedule(saved, "nominal", threshold)}
+    saved_robust = _saved_schedule(saved, "robust", threshold)
+    fresh = set()
+    for channels in (tuple(optimize.SCHEDULE_BOUNDS), optimize.DEFAULT_CHANNELS):
+        name = "robust_" + "_".join(channels)
+        path = root / f"{name}.json"
+        if tuple(saved_robust.commands) == channels:
+            schedules[name] = saved_robust
+        elif path.exists():
+            schedules[name] = optimize.RobustSchedule.from_json(json.loads(path.read_text()))
+            fresh.add(name)
+        else:
+            schedules[name] = optimize.robust_schedule(
+                base, samples=256, threshold=threshold, max_iter=max_iter, checkpoint=root / f"{name}.npz",
+                bounds={c: optimize.SCHEDULE_BOUNDS[c] for c in channels},
+            )  # fmt: skip
+            path.write_text(json.dumps(schedules[name].to_json(), default=float))
+            fresh.add(name)
+    out = {"rigid_body_samples": n, "rigid_body_dt_s": optimize.RIGID_BODY_DT}
+    for name, s in schedules.items():
+        entry = {"commands": {f: list(v) for f, v in s.commands.items()}, "times_s": list(s.times)}
+        pm_folder = root / f"{name}_point_mass"
+        if name in fresh:  # the saved ones were judged on the fresh winds in results/robust_approach.json
+            t = time.perf_counter()
+            entry.update(status=s.status, iterations=s.iterations, optimisation_s=s.seconds, training=s.training,
+                         judged=optimize.judge_schedule(s, base, pm_folder, samples=judge))  # fmt: skip
+            entry["judged"]["seconds"] = time.perf_counter() - t
+            entry["p95_factor_point_mass"] = saved["nominal"]["judged"]["p95_m"] / entry["judged"]["p95_m"]
+            entry["maneuver_toml"] = s.maneuver_toml()
+            j = entry["judged"]
+            print(f"{name} on {judge} fresh winds (point mass): mean {j['mean_m']:.1f} m, p95 {j['p95_m']:.1f} m, "
+                  f"{entry['p95_factor_point_mass']:.2f}x below the calm-air optimum's")  # fmt: skip
+        else:
+            optimize.judge_schedule(s, base, pm_folder, samples=n)
+        with np.load(pm_folder / "misses.npz") as f:
+            entry["point_mass_same_winds"] = optimize.miss_statistics({k: f[k][:n] for k in f.files})
+        t = time.perf_counter()
+        flown = optimize.judge_schedule(s, base, root / f"{name}_rigid_body", samples=n, model="rigid_body")
+        flown["seconds"] = time.perf_counter() - t
+        d = optimize.flight_distances(pm_folder, root / f"{name}_rigid_body")
+        flown["from_point_mass"] = {k: v for k, v in d.items() if k.endswith("_m")}
+        entry["rigid_body"] = flown
+        out[name] = entry
+        p, r = entry["point_mass_same_winds"], flown
+        print(f"{name}: on {n} fresh winds, point mass mean {p['mean_m']:.1f} m, p95 {p['p95_m']:.1f} m (cross "
+              f"{p['cross_mean_m']:+.1f} m, height {p['height_error_mean_m']:+.1f} m); rigid body mean {r['mean_m']:.1f} m, "
+              f"p95 {r['p95_m']:.1f} m, max {r['max_m']:.1f} m (cross {r['cross_mean_m']:+.1f} +- {r['cross_std_m']:.1f} m, "
+              f"height {r['height_error_mean_m']:+.1f} +- {r['height_error_std_m']:.1f} m); apart {d['horizontal_median_m']:.1f} / "
+              f"{d['horizontal_max_m']:.1f} m horizontally, {d['vertical_median_m']:.1f} / {d['vertical_max_m']:.1f} m vertically "
+              f"(median / largest); peak {r['peak_load_factor']:.2f} g, surfaces "
+              f"{', '.join(f'{k} {v:.1f}' for k, v in r['peak_surfaces_deg'].items())} deg; flown in {r['seconds']:.0f} s")  # fmt: skip
+    for name in schedules:
+        if name != "nominal":
+            out[name]["p95_factor_rigid_body"] = out["nominal"]["rigid_body"]["p95_m"] / out[name]["rigid_body"]["p95_m"]
+            print(f"rigid body: {name}'s 95th-percentile miss {out[name]['p95_factor_rigid_body']:.2f}x below the calm-air "
+                  "optimum's")  # fmt: skip
+    return out
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--samples", type=int, default=256, help="training winds of the robust optimum")
@@ -104,9 +189,23 @@ def main(argv=None) -> dict:
     ap.add_argument("--json", type=Path)
     ap.add_argument("--float32-only", action="store_true",
                     help="only the float32 check, of the robust schedule in benchmarks/results/robust_approach.json")  # fmt: skip
+    ap.add_argument("--rigid-body", type=int, metavar="N",
+                    help="only the rigid-body flights (N fresh winds) of the saved schedules and of one without sideslip")
     args = ap.parse_args(argv)
 
     base = sweep.load_sweep("robust_approach")
+    if args.rigid_body:
+        import json
+
+        saved = json.loads((Path(__file__).parent / "results" / "robust_approach.json").read_text())
+        tmp = tempfile.TemporaryDirectory() if args.out is None else None
+        root = Path(tmp.name) if tmp else args.out
+        root.mkdir(parents=True, exist_ok=True)
+        result = {"benchmark": "robust_approach_rigid_body", "date": time.strftime("%Y-%m-%d"), "machine": _machine(),
+                  "cpu_count": jax.local_device_count(), "jax": jax.__version__, "judge": args.judge,
+                  **rigid_body(base, saved, args.rigid_body, args.judge, args.max_iter, root)}  # fmt: skip
+        write_json(args.json, result)
+        return result
     if args.float32_only:
         import json
 

@@ -39,15 +39,24 @@ def _positive(kind):
     return parse
 
 
-def positive_int(text: str) -> int:
-    """An ``argparse`` type: a positive whole number (the commands' counts and sizes)."""
+def _whole(text: str, smallest: int, what: str) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive whole number, got {text}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive whole number, got {text}")
+        value = None
+    if value is None or value < smallest:
+        raise argparse.ArgumentTypeError(f"must be {what}, got {text}")
     return value
+
+
+def non_negative_int(text: str) -> int:
+    """An ``argparse`` type: a whole number, 0 or more."""
+    return _whole(text, 0, "a whole number, 0 or more")
+
+
+def positive_int(text: str) -> int:
+    """An ``argparse`` type: a positive whole number (the commands' counts and sizes)."""
+    return _whole(text, 1, "a positive whole number")
 
 
 def _finite(text: str) -> float:

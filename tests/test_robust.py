@@ -9,6 +9,7 @@ optimisation.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -77,6 +78,70 @@ def test_schedule_settings_are_what_the_sweep_file_parses_to():
 def test_schedule_settings_refuse_what_a_file_could_not_say(times, commands, message):
     with pytest.raises(ValueError, match=message):
         sweep.schedule_settings(times, commands)
+
+
+def test_autopilot_settings_are_what_the_sweep_file_parses_to():
+    text = (
+        '[sweep]\nname = "x"\nmodel = "rigid_body"\nsamples = 4\nduration = 30.0\n'
+        "[initial]\nairspeed = 90.0\naltitude = 250.0\ngamma_deg = -3.0\n"
+        '[maneuver]\nkind = "autopilot"\ninterpolation = "linear"\ntime = [0.0, 10.0, 30.0]\n'
+        "delta_beta_deg = [0.0, 1.5, -2.0]\ndelta_thrust = [0.0, 500.0, 250.0]\nphi_deg = [0.0, 5.0, 5.0]\n"
+    )
+    parsed = sweep.parse_sweep(text)
+    built = sweep.autopilot_settings([0.0, 10.0, 30.0], {"thrust": [0.0, 500.0, 250.0], "beta": np.radians([0.0, 1.5, -2.0]),
+                                                         "phi": np.radians([0.0, 5.0, 5.0])}, interpolation="linear")  # fmt: skip
+    phi = dict((f, (o, v)) for f, o, v in built[2])["phi"]
+    assert phi[0] is True  # given as offsets: the built settings say so
+    built = built[:2] + (tuple((f, o if f != "phi" else False, v) for f, o, v in built[2]),) + built[3:]
+    assert parsed.settings[:2] == built[:2] and parsed.settings[3] == built[3]
+    for (f1, o1, v1), (f2, o2, v2) in zip(parsed.settings[2], built[2], strict=True):
+        assert (f1, o1) == (f2, o2)
+        np.testing.assert_allclose(v1, v2, rtol=1e-15)
+    with pytest.raises(ValueError, match="speed command .* or a thrust command"):
+        sweep.autopilot_settings([0.0, 1.0], {"speed": [0.0, 1.0], "thrust": [0.0, 1.0]})
+    with pytest.raises(ValueError, match="one finite value per knot"):
+        sweep.autopilot_settings([0.0, 1.0], {"alpha": [0.0]})
+
+
+def _schedule(commands, times=(0.0, 10.0, 20.0)):
+    return optimize.RobustSchedule(times=times, commands=commands, objective=0.0, status="converged", iterations=0, history={},
+                                   training={}, samples=(), seed=0, spread=1.0, threshold=optimize.Threshold(2000.0),
+                                   tables="table1", seconds=0.0)  # fmt: skip
+
+
+def test_the_rigid_body_meets_the_point_mass_winds():
+    base = sweep.load_sweep("robust_approach")
+    s = _schedule({"phi": (0.0, 0.1, -0.1), "thrust": (0.0, 100.0, 0.0)})
+    flown = s.rigid_body_sweep(base)
+    assert (flown.model, flown.maneuver, flown.dt) == ("rigid_body", "autopilot", optimize.RIGID_BODY_DT)
+    assert flown.settings == sweep.autopilot_settings(s.times, s.commands, interpolation="linear")
+    for i in (0, 7):  # the same seed and index draw the same wind, turbulence and mass for both models
+        a, b = sweep.draw(base, jnp.asarray(i)), sweep.draw(flown, jnp.asarray(i))
+        assert set(a.inputs) == set(b.inputs) and "wind_speed" in a.inputs and "params_mass" in a.inputs
+        for k in a.inputs:
+            np.testing.assert_array_equal(a.inputs[k], b.inputs[k])
+    with pytest.raises(ValueError, match="must divide the sweep's duration"):
+        s.rigid_body_sweep(base, dt=0.03)
+    dispersed = base.replace(inputs=base.inputs + (("params_tau_phi", sweep.Distribution("fixed", 0.5)),))
+    with pytest.raises(ValueError, match="point-mass parameters the rigid body does not have \\(tau_phi\\)"):
+        s.rigid_body_sweep(dispersed)
+    with pytest.raises(ValueError, match="model must be one of"):
+        optimize.judge_schedule(s, base, "unused", model="jsbsim")
+
+
+def test_flight_distances_are_the_largest_gaps_of_the_same_samples():
+    t = np.linspace(0.0, 1.0, 5)
+    a = {"index": np.array([0, 1, 2]), "trajectory_x": np.stack([t, 2 * t, 3 * t]), "trajectory_y": np.zeros((3, 5)),
+         "trajectory_h": np.ones((3, 5))}  # fmt: skip
+    b = {"index": np.array([2, 0]), "trajectory_x": np.stack([3 * t, t]), "trajectory_y": np.stack([4 * t, 0 * t]),
+         "trajectory_h": np.stack([1.0 + t**2, np.ones(5) - 0.5])}  # fmt: skip
+    d = optimize.flight_distances(a, b)
+    np.testing.assert_array_equal(d["index"], [0, 2])
+    np.testing.assert_allclose(d["horizontal"], [0.0, 4.0])  # sample 2: 4 m east at the end
+    np.testing.assert_allclose(d["vertical"], [0.5, 1.0])
+    assert d["horizontal_max_m"] == 4.0 and d["vertical_median_m"] == 0.75
+    with pytest.raises(ValueError, match="no sample in common"):
+        optimize.flight_distances(a, {**b, "index": np.array([5, 6])})
 
 
 def test_robust_schedule_refuses_bad_settings_before_flying():
@@ -175,6 +240,28 @@ def test_an_interrupted_robust_optimisation_resumes_where_it_stopped(short_appro
     np.testing.assert_array_equal(resumed.history["objective"], whole.history["objective"])
 
 
+@pytest.mark.slow
+def test_the_rigid_body_flies_the_trimmed_approach_to_the_same_threshold(short_approach, tmp_path):
+    """No offsets: the rigid body, trimmed on the same -3 deg path in the same mean wind and held
+    there by its inner loops, passes the threshold near the point mass's calm-air aim point, and the
+    two models' flights of the same winds stay close."""
+    base = short_approach.replace(samples=8, chunk_size=8, batch=8)
+    threshold = optimize.threshold_of(base)
+    s = _schedule({"phi": (0.0, 0.0)}, times=(0.0, 30.0))
+    s = dataclasses.replace(s, threshold=threshold)
+    calm = jax.jit(lambda: sweep.fly(s.rigid_body_sweep(base), sweep.draw(base, jnp.asarray(-1))))()
+    miss = optimize.threshold_miss(calm.state["x"], calm.state["y"], calm.state["h"], threshold)
+    # within 0.3 deg of the point mass's path angle over the 2 km to the threshold (measured: 5.6 m
+    # high, as the air thickens the rigid body at held alpha and thrust descends a little shallower)
+    assert abs(float(miss["height_error"])) < 2000.0 * math.tan(math.radians(0.3)) and abs(float(miss["cross"])) < 1.0, miss
+    rb = optimize.judge_schedule(s, base, tmp_path / "rb", samples=8, model="rigid_body")
+    pm = optimize.judge_schedule(s, base, tmp_path / "pm", samples=8)
+    assert rb["flights"] == pm["flights"] == 8 and rb["status_ok"] == 8
+    assert set(rb["peak_surfaces_deg"]) == {"elevator", "aileron", "rudder"} and 0 < rb["peak_surfaces_deg"]["rudder"] < 30
+    d = optimize.flight_distances(tmp_path / "pm", tmp_path / "rb")
+    assert d["index"].size == 8 and d["horizontal_max_m"] < 100.0, d
+
+
 def _small_sweep_file(tmp_path):
     """The shipped robust approach cut to its last 30 s (from 120 m), as a sweep file."""
     from importlib import resources
@@ -199,6 +286,10 @@ def test_the_command_refuses_options_that_do_not_apply(tmp_path, capsys):
     assert cli.main(["optimize", "robust-approach", "--out", str(tmp_path / "c"), "--sweep", "maneuver3_random_winds"]) == 2
     err = capsys.readouterr().err
     assert "maneuver3_random_winds: the robust approach needs a point-mass sweep" in err and "kind = \"schedule\"" in err
+    assert cli.main(["optimize", "robust-approach", "--out", str(tmp_path / "d"), "--channels", "alpha,yaw"]) == 2
+    assert "--channels must name some of alpha, beta, phi, thrust" in capsys.readouterr().err
+    assert cli.main(["optimize", "bryson", "--out", str(tmp_path / "e"), "--rigid-body", "10"]) == 2
+    assert "--rigid-body only apply to robust-approach" in capsys.readouterr().err
 
 
 @pytest.mark.slow
@@ -207,13 +298,19 @@ def test_the_command_writes_its_report_and_a_rerun_redoes_nothing(tmp_path, caps
 
     path, out = _small_sweep_file(tmp_path), tmp_path / "out"
     argv = ["optimize", "robust-approach", "--sweep", str(path), "--samples", "12", "--judge", "64", "--max-iter", "15",
-            "--out", str(out), "--quiet"]  # fmt: skip
+            "--rigid-body", "8", "--channels", "alpha,phi,thrust", "--out", str(out), "--quiet"]  # fmt: skip
     code = cli.main(argv)
     assert code in (0, 1)
     for name in ("robust.json", "report.md", "schedule.png", "misses.png", "convergence.png", "robust_sweep.toml",
-                 "nominal_schedule.json", "robust_schedule.json", "judge_robust/misses.npz", "judge_nominal/misses.npz"):  # fmt: skip
+                 "nominal_schedule.json", "robust_schedule.json", "judge_robust/misses.npz", "judge_nominal/misses.npz",
+                 "rigid_body.png", "judge_robust_rigid_body/misses.npz", "judge_nominal_rigid_body/misses.npz"):  # fmt: skip
         assert (out / name).exists(), name
     record = json.loads((out / "robust.json").read_text())
+    assert list(record["bounds"]) == ["alpha", "phi", "thrust"] and set(record["robust"]["commands"]) == {"alpha", "phi", "thrust"}
+    flown = record["robust"]["rigid_body"]
+    assert flown["flights"] == 8 and flown["point_mass_same_winds"]["flights"] == 8 and record["rigid_body_samples"] == 8
+    assert flown["from_point_mass"]["horizontal_max_m"] >= flown["from_point_mass"]["horizontal_median_m"] > 0
+    assert "Flown by the rigid-body F-16" in (out / "report.md").read_text()
     assert record["robust"]["judged"]["flights"] == 64 and record["judge_seed"] == 2027
     assert record["robust"]["training_seed"] == 2028
     # the written sweep file flies the robust schedule: it parses to the same settings
@@ -224,6 +321,7 @@ def test_the_command_writes_its_report_and_a_rerun_redoes_nothing(tmp_path, caps
         np.testing.assert_allclose(v1, v2, rtol=1e-9, atol=1e-12)
     before = {p: p.stat().st_mtime_ns for p in out.rglob("*.json") if "schedule" in p.name}
     before.update({p: p.stat().st_mtime_ns for p in (out / "judge_robust" / "chunks").iterdir()})
+    before.update({p: p.stat().st_mtime_ns for p in (out / "judge_robust_rigid_body" / "chunks").iterdir()})
     capsys.readouterr()
     assert cli.main(argv) == code
     assert all(p.stat().st_mtime_ns == t for p, t in before.items())  # nothing optimised or flown again

@@ -17,8 +17,10 @@ pure-JAX interior-point method.
         schedule flown by the rigid-body F-16 under the autopilots, with an outer loop that
         follows the optimal path, against that path; the flight's longest RK4 step (s).
     robust_schedule / judge_schedule / RobustSchedule / Threshold / threshold_miss / threshold_of /
-        miss_statistics: one open-loop command schedule optimised over a batch of a sweep's winds
-        (the robust approach), judged on fresh winds by the sweep runner.
+        miss_statistics / flight_distances / RIGID_BODY_DT / SCHEDULE_BOUNDS / DEFAULT_CHANNELS: one
+        open-loop command schedule optimised over a batch of a sweep's winds (the robust approach),
+        judged on fresh winds by the sweep runner, on the point mass or on the rigid-body F-16 (its
+        RK4 step, s); every channel's default bound, and the channels offset by default.
     load_problem / parse_problem / ProblemFile / ProblemFileError / build_problem / problem_examples:
         problem files (TOML): an F-16 climb or reversal from and to conditions of one's own.
 """
@@ -26,8 +28,8 @@ pure-JAX interior-point method.
 from jaxflight import _lazy
 
 __all__ = [
-    "MAX_FLIGHT_DT", "Options", "PathGuidance", "Problem", "ProblemFile", "ProblemFileError", "RigidBodyFlight", "RobustSchedule", "Solution", "SolveStatus",
-    "Threshold", "Transcription", "build_problem", "fly_rigid_body", "guess_from", "guess_linear", "judge_schedule", "load_problem",
+    "DEFAULT_CHANNELS", "MAX_FLIGHT_DT", "RIGID_BODY_DT", "Options", "PathGuidance", "Problem", "ProblemFile", "ProblemFileError", "RigidBodyFlight", "RobustSchedule", "SCHEDULE_BOUNDS", "Solution", "SolveStatus",
+    "Threshold", "Transcription", "build_problem", "flight_distances", "fly_rigid_body", "guess_from", "guess_linear", "judge_schedule", "load_problem",
     "miss_statistics", "node_times", "parse_problem", "problem_examples", "problems", "robust_schedule", "segment_rollout", "solve",
     "solve_batch", "threshold_miss", "threshold_of", "transcribe",
 ]  # fmt: skip
@@ -42,8 +44,8 @@ __getattr__, __dir__ = _lazy.attach(
                                       "problem_examples"),
         "jaxflight.optimize._problem": ("Problem", "Transcription", "node_times", "segment_rollout", "transcribe"),
         "jaxflight.optimize._rigid_body": ("MAX_FLIGHT_DT", "PathGuidance", "RigidBodyFlight", "fly_rigid_body"),
-        "jaxflight.optimize._robust": ("RobustSchedule", "Threshold", "judge_schedule", "miss_statistics", "robust_schedule",
-                                       "threshold_miss", "threshold_of"),
+        "jaxflight.optimize._robust": ("DEFAULT_CHANNELS", "RIGID_BODY_DT", "RobustSchedule", "SCHEDULE_BOUNDS", "Threshold", "flight_distances", "judge_schedule",
+                                       "miss_statistics", "robust_schedule", "threshold_miss", "threshold_of"),
         "jaxflight.optimize._solver": ("Options", "SolveStatus"),
     },
 )

@@ -2,14 +2,17 @@
 
 A sweep of the point-mass ``"schedule"`` task (trim, then command offsets over time;
 :mod:`jaxflight.sweep`) defines the flight and the distributions of its winds, turbulence and
-mass. :func:`robust_schedule` chooses one schedule of command offsets (alpha, beta, bank,
-thrust at knot times, linear between, zero at t = 0) that minimises the mean plus ``spread``
+mass. :func:`robust_schedule` chooses one schedule of command offsets (by default alpha, bank
+and thrust, :data:`DEFAULT_CHANNELS`; sideslip too if asked; at knot times, linear between, zero
+at t = 0) that minimises the mean plus ``spread``
 times the standard deviation of the miss at the runway threshold over a batch of drawn
 samples: L-BFGS (optax, with its zoom line search) on the gradient through every flight
 (reverse mode, each RK4 step rematerialised). ``nominal=True`` optimises for the calm-air
 nominal flight alone: the nominal optimum. :func:`judge_schedule` flies a schedule on fresh
 samples with the sweep runner (:func:`jaxflight.sweep.run`: chunked, written as it goes,
-resumable) and measures the same miss.
+resumable) and measures the same miss, on the point mass or on the rigid-body F-16 under the
+comparison study's autopilots (:meth:`RobustSchedule.rigid_body_sweep`, in the same winds);
+:func:`flight_distances` says how far apart the two models' flights of each wind are.
 
 The miss at the threshold (:func:`threshold_miss`): the runway centreline is the sweep's initial
 ground track through the start point. Where a flight passes the threshold's along-track distance
@@ -37,12 +40,26 @@ import numpy as np
 from jaxflight.optimize._driver import load_checkpoint, save_checkpoint
 from jaxflight._atomic import write_bytes
 
-DEFAULT_BOUNDS = {"alpha": math.radians(2.0), "beta": math.radians(2.0), "phi": math.radians(10.0), "thrust": 5000.0}
-"""The default channels and the bounds of their offsets from the trim (rad, rad, rad, N). The
-sideslip's leaves Table 1's +-7.5 deg for the crab and the gusts."""
+SCHEDULE_BOUNDS = {"alpha": math.radians(2.0), "beta": math.radians(2.0), "phi": math.radians(10.0), "thrust": 5000.0}
+"""Every channel a schedule may offset, and the default bound of its offsets from the trim (rad,
+rad, rad, N). The sideslip's leaves Table 1's +-7.5 deg for the crab and the gusts."""
+
+DEFAULT_CHANNELS = ("alpha", "phi", "thrust")
+"""The channels :func:`robust_schedule` offsets by default: not the sideslip. Sideslip offsets fit
+the point mass a little better but do not carry over to the rigid body: in a sideslip its dihedral
+effect rolls it, its bank loop (the comparison study's, whose integral is slow) then holds the
+bank off the command, and an open-loop approach turns a bank error into a drift across the track. Measured in
+``benchmarks/README.md`` ("The robust approach flown by the rigid body")."""
+
+DEFAULT_BOUNDS = {c: SCHEDULE_BOUNDS[c] for c in DEFAULT_CHANNELS}
+"""The default channels and bounds (:data:`DEFAULT_CHANNELS`, :data:`SCHEDULE_BOUNDS`)."""
 
 STALL_WINDOW = 5
 """Iterations over which :func:`robust_schedule`'s relative tolerance ``rtol`` is measured."""
+
+RIGID_BODY_DT = 0.01
+"""The RK4 step (s) of the rigid body's judging flights (:meth:`RobustSchedule.rigid_body_sweep`):
+the comparison study's."""
 
 AIM_HEIGHT = 15.0
 """The default aim height over the runway threshold (m; 50 ft)."""
@@ -200,6 +217,27 @@ class RobustSchedule:
         _check_sweep(base)
         return base.replace(settings=self.settings())
 
+    def rigid_body_sweep(self, base, dt: float = RIGID_BODY_DT):
+        """``base`` (a point-mass ``"schedule"`` sweep) flown by the rigid-body F-16 with this
+        schedule: the sweep's ``"autopilot"`` task of the ``"rigid_body"`` model (trimmed in the
+        same mean wind at the same condition, the inner loops of the comparison study following
+        the trim's alpha, sideslip and bank plus the same offsets, the thrust command the trim's
+        plus the thrust offsets in place of the speed law), at RK4 step ``dt`` (s). The same
+        seed and sample index draw the same wind, turbulence and mass as the point mass's."""
+        from jaxflight import sweep as sw
+
+        _check_sweep(base)
+        only_point_mass = sorted(name[7:] for name, _ in base.inputs if name.startswith("params_") and name != "params_mass")
+        if only_point_mass:
+            raise ValueError(f"the sweep disperses point-mass parameters the rigid body does not have ({', '.join(only_point_mass)}): "
+                             "leave them out of [params] to fly the rigid body")  # fmt: skip
+        for name, value in (("duration", base.duration), ("sample_interval", base.sample_interval)):
+            if abs(value / dt - round(value / dt)) > 1e-9:
+                raise ValueError(f"dt ({dt:g} s) must divide the sweep's {name} ({value:g} s)")
+        settings = sw.autopilot_settings(self.times, self.commands, interpolation="linear")
+        return base.replace(model="rigid_body", maneuver="autopilot", settings=settings, dt=float(dt),
+                            trajectory_interval=base.sample_interval)  # fmt: skip
+
     def to_json(self) -> dict:
         """The schedule as plain JSON data (:meth:`from_json` reads it back)."""
         out = dataclasses.asdict(self)
@@ -325,7 +363,8 @@ def robust_schedule(
         knots: knot times (s); default every 5 s (:func:`default_knots`). The offsets are 0
             at t = 0 (the flight starts from the trim) and linear between knots.
         bounds: channel (``"alpha"``, ``"beta"``, ``"phi"``: rad; ``"thrust"``: N) -> the
-            largest offset; the channels optimised (default :data:`DEFAULT_BOUNDS`). Offsets
+            largest offset; the channels optimised (default :data:`DEFAULT_BOUNDS`: alpha, bank
+            and thrust, not the sideslip, see :data:`DEFAULT_CHANNELS`). Offsets
             are ``bound * tanh(theta)``.
         spread: weight of the standard deviation of the miss in the objective.
         regularization: m added per unit of the mean squared offset relative to its bound.
@@ -345,9 +384,9 @@ def robust_schedule(
 
     _check_sweep(sweep)
     bounds = dict(DEFAULT_BOUNDS if bounds is None else bounds)
-    unknown = set(bounds) - set(DEFAULT_BOUNDS)
+    unknown = set(bounds) - set(SCHEDULE_BOUNDS)
     if unknown or not bounds:
-        raise ValueError(f"bounds must name some of {list(DEFAULT_BOUNDS)}, got {sorted(bounds)}")
+        raise ValueError(f"bounds must name some of {list(SCHEDULE_BOUNDS)}, got {sorted(bounds)}")
     if not all(math.isfinite(b) and b > 0 for b in bounds.values()):
         raise ValueError(f"bounds must be positive and finite, got {bounds}")
     knots = default_knots(sweep.duration) if knots is None else tuple(float(t) for t in knots)
@@ -422,20 +461,37 @@ def robust_schedule(
     return result
 
 
-def judge_schedule(schedule: RobustSchedule, sweep, out: str | os.PathLike, *, samples: int = 10_000, progress=None) -> dict:
+MODELS = ("point_mass", "rigid_body")
+"""The models :func:`judge_schedule` flies a schedule on."""
+
+
+def judge_schedule(schedule: RobustSchedule, sweep, out: str | os.PathLike, *, samples: int = 10_000, progress=None,
+                   model: str = "point_mass", dt: float = RIGID_BODY_DT) -> dict:
     """Fly ``schedule`` on ``samples`` samples of ``sweep`` (its own seed: draws the training did
     not see, unless it was trained on that seed) with :func:`jaxflight.sweep.run` into ``out``
     (resumable: a rerun flies only the chunks not yet written), and measure the miss at the
     schedule's threshold from the stored trajectories (one point per saved state).
 
+    ``model="rigid_body"`` flies the rigid-body F-16 instead, under the autopilots of the
+    comparison study, at RK4 step ``dt`` (s) (:meth:`RobustSchedule.rigid_body_sweep`): sample
+    ``i`` meets the wind, turbulence and mass the point mass's sample ``i`` meets.
+
     Returns:
         :func:`miss_statistics` of the flights, with ``status_ok`` (flights that stayed inside the
-        envelope until touchdown) and ``out``. Each flight's miss is also written to
-        ``out/misses.npz`` (``index``, ``cross``, ``height_error``, ``miss`` in m, ``crossed``).
+        envelope until touchdown), ``peak_load_factor`` (g, the largest over the flights) and
+        ``out``; for the rigid body also ``peak_surfaces_deg`` (the largest elevator, aileron and
+        rudder commands, deg). Each flight's miss is also written to ``out/misses.npz``
+        (``index``, ``cross``, ``height_error``, ``miss`` in m, ``crossed``).
     """
     from jaxflight import sweep as sw
 
-    flown = schedule.sweep(sweep).replace(samples=samples, trajectory_interval=sweep.sample_interval)
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {MODELS}, got {model!r}")
+    if model == "rigid_body":
+        flown = schedule.rigid_body_sweep(sweep, dt=dt)
+    else:
+        flown = schedule.sweep(sweep).replace(trajectory_interval=sweep.sample_interval)
+    flown = flown.replace(samples=samples)
     sw.run(flown, out, resume=True, progress=progress)
     results = sw.load(out)
     misses = jax.jit(jax.vmap(lambda x, y, h: threshold_miss(x, y, h, schedule.threshold)))(
@@ -447,5 +503,36 @@ def judge_schedule(schedule: RobustSchedule, sweep, out: str | os.PathLike, *, s
     write_bytes(Path(out) / "misses.npz", buffer.getvalue())
     stats = miss_statistics(misses)
     stats["status_ok"] = int(np.sum(np.asarray(results["status"]) == 0))
+    stats["peak_load_factor"] = float(np.max(results["peak_load_factor"]))
+    if model == "rigid_body":
+        stats["peak_surfaces_deg"] = {k: float(np.degrees(np.max(results[f"peak_{k}"]))) for k in ("elevator", "aileron", "rudder")}
     stats["out"] = str(out)
     return stats
+
+
+def flight_distances(a, b) -> dict:
+    """How far apart two judging sweeps' flights of the same samples are (``a``, ``b``: their
+    folders, or :func:`jaxflight.sweep.load` results with trajectories at the same times):
+    per sample the largest horizontal and vertical distance (m) over the flight, up to the
+    shorter of the two and only for the samples both hold (matched by index).
+
+    Returns:
+        ``index`` (the samples), ``horizontal`` and ``vertical`` ((samples,) arrays, m), and their
+        ``*_median_m`` and ``*_max_m``.
+    """
+    from jaxflight import sweep as sw
+
+    ra, rb = (sw.load(r) if isinstance(r, (str, os.PathLike)) else r for r in (a, b))
+    common, ia, ib = np.intersect1d(np.asarray(ra["index"]), np.asarray(rb["index"]), return_indices=True)
+    if common.size == 0:
+        raise ValueError("the two sweeps hold no sample in common")
+    n = min(np.shape(ra["trajectory_x"])[1], np.shape(rb["trajectory_x"])[1])
+
+    def take(r, i, k):
+        return np.asarray(r[f"trajectory_{k}"], np.float64)[i, :n]
+
+    horizontal = np.max(np.hypot(take(ra, ia, "x") - take(rb, ib, "x"), take(ra, ia, "y") - take(rb, ib, "y")), axis=1)
+    vertical = np.max(np.abs(take(ra, ia, "h") - take(rb, ib, "h")), axis=1)
+    return {"index": common, "horizontal": horizontal, "vertical": vertical,
+            "horizontal_median_m": float(np.median(horizontal)), "horizontal_max_m": float(horizontal.max()),
+            "vertical_median_m": float(np.median(vertical)), "vertical_max_m": float(vertical.max())}  # fmt: skip

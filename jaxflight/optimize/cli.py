@@ -6,8 +6,9 @@ violated constraint, the transcription, timings), ``DIR/solution.npz`` (node tim
 controls, the per-iteration history), ``DIR/report.md`` and figures (``profile.png``,
 ``states.png``, ``controls.png``, ``convergence.png``; for the F-16 problems also
 ``rigid_body.png`` and ``rigid_body.json``: the optimal schedule flown by the rigid-body F-16 under
-the autopilots, against the optimal path; for the course, how both pass its waypoints). A
-killed run leaves ``DIR/checkpoint.npz`` and resumes from it when started again with the same
+the autopilots, against the optimal path; for the course, how both pass its waypoints).
+``robust-approach`` writes its own report (:mod:`jaxflight.optimize._robust_report`: both
+schedules, judged on fresh winds on the point mass and on the rigid body). A killed run leaves ``DIR/checkpoint.npz`` and resumes from it when started again with the same
 options.
 """
 
@@ -20,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-from jaxflight.cli import positive_int
+from jaxflight.cli import non_negative_int, positive_int
 
 PROBLEMS = {
     "bryson": "Bryson's minimum time to climb of a supersonic interceptor: 100 m, Mach 0.4 to 20 km, Mach 1, level",
@@ -33,7 +34,7 @@ PROBLEMS = {
     "robust-approach": "one open-loop command schedule for a crosswind approach, optimised over a batch of drawn winds "
     "(the sweep robust_approach, or --sweep FILE) and judged against the calm-air optimum on fresh winds",
 }
-ROBUST_OPTIONS = ("samples", "judge", "sweep")
+ROBUST_OPTIONS = ("samples", "judge", "sweep", "rigid_body", "channels")
 """The options only ``robust-approach`` takes; the transcription's options do not apply to it."""
 DEFAULTS = {"bryson": (1000, 4, 350.0), "f16-reversal": (100, 10, 15.0), "f16-climb": (300, 10, 60.0),
             "f16-course": (60, 5, 26.0)}
@@ -70,6 +71,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                           "f16-course 400 with exact Hessians; robust-approach 150 L-BFGS iterations)")  # fmt: skip
     opt.add_argument("--samples", type=positive_int, help="robust-approach: training winds (default 256)")
     opt.add_argument("--judge", type=positive_int, help="robust-approach: fresh winds both schedules are flown on (default 10000)")
+    opt.add_argument("--rigid-body", type=non_negative_int, metavar="N",
+                     help="robust-approach: the first N of the fresh winds also flown by the rigid-body F-16 under the "
+                          "autopilots (default 1000; 0: none)")  # fmt: skip
+    opt.add_argument("--channels", metavar="LIST",
+                     help="robust-approach: the command offsets optimised, comma-separated, of alpha, beta, phi, thrust "
+                          "(default alpha,phi,thrust: sideslip offsets do not carry over to the rigid body)")  # fmt: skip
     opt.add_argument("--sweep", metavar="FILE",
                      help="robust-approach: a point-mass schedule sweep file in place of the shipped robust_approach")  # fmt: skip
     opt.add_argument("--warm-from", metavar="DIR",
@@ -88,7 +95,7 @@ def _check(args) -> None:
     errors name its line and field)."""
     args.spec = None
     kind = args.problem
-    robust = [f"--{name}" for name in ROBUST_OPTIONS if getattr(args, name, None) is not None]
+    robust = [f"--{name.replace('_', '-')}" for name in ROBUST_OPTIONS if getattr(args, name, None) is not None]
     if kind == "robust-approach":
         given = [f"--{name}" for name in ("intervals", "segments", "substeps") if getattr(args, name) is not None]
         if given:
@@ -98,6 +105,16 @@ def _check(args) -> None:
 
         from jaxflight.optimize._robust import check_kind
 
+        from jaxflight.optimize._robust import DEFAULT_BOUNDS, SCHEDULE_BOUNDS
+
+        args.bounds = dict(DEFAULT_BOUNDS)
+        if args.channels is not None:
+            names = [c.strip() for c in args.channels.split(",") if c.strip()]
+            unknown = [c for c in names if c not in SCHEDULE_BOUNDS]
+            if unknown or not names or len(set(names)) != len(names):
+                raise ValueError(f"--channels must name some of {', '.join(SCHEDULE_BOUNDS)} once each, comma-separated; "
+                                 f"got {args.channels!r}")  # fmt: skip
+            args.bounds = {c: SCHEDULE_BOUNDS[c] for c in SCHEDULE_BOUNDS if c in names}
         args.base = load_sweep(args.sweep or "robust_approach")
         check_kind(args.base, f"{args.sweep or 'robust_approach'}: the robust approach")  # the command sets float64 itself
         return
@@ -365,7 +382,8 @@ def run_command(args: argparse.Namespace) -> int:
         from jaxflight.optimize import _robust_report
 
         return _robust_report.run(args.base, out, samples=args.samples or 256, judge=args.judge or 10_000,
-                                  max_iter=args.max_iter or 150, progress=not args.quiet)  # fmt: skip
+                                  max_iter=args.max_iter or 150, progress=not args.quiet, bounds=args.bounds,
+                                  rigid_body=1000 if args.rigid_body is None else args.rigid_body)  # fmt: skip
 
     from jaxflight import optimize
 

@@ -21,7 +21,7 @@ from jaxflight import _lazy
 
 __all__ = [
     "Distribution", "Flight", "Plan", "Results", "Sample", "Sweep", "SweepConfigError", "SweepFolderError", "Timing",
-    "Turbulence", "check_dtype", "draw", "examples", "fly", "load", "load_sweep", "parse_sweep", "plan", "register_task", "replay", "run",
+    "Turbulence", "autopilot_settings", "check_dtype", "draw", "examples", "fly", "load", "load_sweep", "parse_sweep", "plan", "register_task", "replay", "run",
     "schedule_settings", "summarize", "task_names", "worst_samples", "write_worst_acmi",
 ]  # fmt: skip
 
@@ -34,6 +34,7 @@ __getattr__, __dir__ = _lazy.attach(
         "jaxflight.sweep._replay": ("replay", "worst_samples", "write_worst_acmi"),
         "jaxflight.sweep._run": ("Plan", "check_dtype", "draw", "fly", "plan", "run"),
         "jaxflight.sweep._point_mass": ("schedule_settings",),
+        "jaxflight.sweep._autopilot": ("autopilot_settings",),
         "jaxflight.sweep._store": ("Results", "SweepFolderError", "load"),
         "jaxflight.sweep._summary": ("summarize",),
         "jaxflight.sweep._tasks": ("Flight", "Sample", "Timing", "register_task", "task_names"),

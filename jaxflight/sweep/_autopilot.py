@@ -34,6 +34,12 @@ aerodynamic chord) for the rigid body (the inertia is kept); the time
 constants and table factors for the point-mass model. ``tables = "scheduled"`` (point mass only)
 flies the shipped calibration followed along the flight instead of Table 1
 (:data:`jaxflight.sweep._point_mass.TABLES`).
+
+Both models store the flight path (:data:`STATE_UNITS`); the rigid body also its surface commands
+and throttle (:data:`SURFACE_UNITS`: ``final_elevator`` ..., and the largest magnitudes
+``peak_elevator``, ``peak_aileron``, ``peak_rudder``, rad). :func:`autopilot_settings` builds a
+``[maneuver]`` table's settings from arrays (what :meth:`RobustSchedule.rigid_body_sweep
+<jaxflight.optimize.RobustSchedule.rigid_body_sweep>` flies).
 """
 
 from __future__ import annotations
@@ -43,6 +49,7 @@ import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxflight import f16
 from jaxflight import point_mass as pm
@@ -86,6 +93,10 @@ STATE_UNITS = {
 }  # fmt: skip
 """The stored state: the :class:`~jaxflight.FlightPath` fields both models share."""
 
+SURFACE_UNITS = {"elevator": "rad", "aileron": "rad", "rudder": "rad", "throttle": ""}
+"""The rigid body's stored surface commands (rad) and throttle (0-1), beside :data:`STATE_UNITS`."""
+RIGID_BODY_STATE_UNITS = {**STATE_UNITS, **SURFACE_UNITS}
+
 
 def parse(document: dict, loc: Locator, duration: float) -> tuple:
     """Validate ``[maneuver]`` into ``(interpolation, times, commands, track_sideslip)``,
@@ -125,6 +136,47 @@ def parse(document: dict, loc: Locator, duration: float) -> tuple:
         raise loc.error(("maneuver", "track_sideslip"), "needs a track command (m, east)")
     tables = _point_mass.tables_setting(document, loc) if document["sweep"].get("model") == "point_mass" else ()
     return (interpolation, times, tuple(commands), track_sideslip) + tables
+
+
+def autopilot_settings(times, commands: dict, *, interpolation: str = "step", offsets: bool = True,
+                       track_sideslip: bool = False) -> tuple:
+    """The settings of an ``"autopilot"`` sweep (what its ``[maneuver]`` table parses to), for
+    ``sweep.replace(maneuver="autopilot", settings=...)`` or :func:`jaxflight.sweep.fly`.
+
+    Args:
+        times: knot times (s), from 0, increasing.
+        commands: field -> one value per knot, in SI: ``"alpha"``, ``"beta"``, ``"phi"`` (rad),
+            ``"speed"`` (m/s), ``"thrust"`` (N), ``"altitude"`` (m), and absolute only
+            ``"heading"`` (rad) and ``"track"`` (m east).
+        interpolation: ``"step"`` (each value held until the next knot) or ``"linear"``.
+        offsets: the relative fields' values are offsets from the trim's (``delta_*`` in a
+            file), else absolute.
+        track_sideslip: add the lateral-position loop to the sideslip command (needs ``"track"``).
+    """
+    if interpolation not in ("linear", "step"):
+        raise ValueError(f'interpolation must be "linear" or "step", got {interpolation!r}')
+    fields = {f: relative for f, _, relative in CHANNELS.values()}
+    unknown = set(commands) - set(fields)
+    if unknown:
+        raise ValueError(f"unknown command fields {sorted(unknown)}; the autopilot's are {list(fields)}")
+    if {"speed", "thrust"} <= set(commands):
+        raise ValueError("give a speed command (the speed law) or a thrust command, not both")
+    if {"heading", "phi"} <= set(commands):
+        raise ValueError("the heading loop sets the bank command: give a heading or a bank command, not both")
+    if track_sideslip and "track" not in commands:
+        raise ValueError("track_sideslip needs a track command (m, east)")
+    times = tuple(float(t) for t in times)
+    if not times or times[0] != 0.0 or any(b <= a for a, b in zip(times, times[1:])):
+        raise ValueError(f"times must start at 0 s and increase strictly, got {times}")
+    ordered = []
+    for field, relative in fields.items():
+        if field not in commands:
+            continue
+        values = tuple(float(v) for v in np.asarray(commands[field], np.float64).ravel())
+        if len(values) != len(times) or not all(math.isfinite(v) for v in values):
+            raise ValueError(f"commands[{field!r}] must be one finite value per knot ({len(times)}), got {commands[field]!r}")
+        ordered.append((field, bool(offsets and relative), values))
+    return (interpolation, times, tuple(ordered), bool(track_sideslip))
 
 
 def _per_step(interpolation: str, times: tuple, values: tuple, timing: Timing, dtype) -> jnp.ndarray:
@@ -171,10 +223,12 @@ def _gains(dtype: str):
         return default_gains().astype(jnp.dtype(dtype))
 
 
-def _closed_loop(fly, params, gains, initial, autopilot, trim_values: dict, trim_status, at, settings, sample, timing) -> Flight:
+def _closed_loop(fly, params, gains, initial, autopilot, trim_values: dict, trim_status, at, settings, sample, timing,
+                 surfaces: bool = False) -> Flight:
     """Fly ``fly`` (``autopilot.fly_point_mass`` or ``fly_rigid_body``) from ``initial`` with the
     settings' schedule and the trim offsets ``trim_values``; ``at(state, commands, t)`` gives
-    (load factor, envelope limit code) at the saved times."""
+    (load factor, envelope limit code) at the saved times. ``surfaces``: also store the
+    surface commands and throttle (:data:`SURFACE_UNITS`)."""
     steps, shift = _schedules(settings, timing, trim_values)
     result = fly(
         params, gains, initial, steps, autopilot=autopilot, wind=sample.wind, dt=timing.dt, save_every=timing.save_every,
@@ -182,8 +236,11 @@ def _closed_loop(fly, params, gains, initial, autopilot, trim_values: dict, trim
     )  # fmt: skip
     load_factor, limit = jax.vmap(at)(result.trajectory.state.aircraft, result.commands, result.time)
     traj, path = result.trajectory, result.path
+    state = {name: getattr(path, name) for name in STATE_UNITS}
+    if surfaces:
+        state.update({name: getattr(result.commands, name) for name in SURFACE_UNITS})
     return Flight(
-        time=traj.time, state={name: getattr(path, name) for name in STATE_UNITS}, load_factor=load_factor,
+        time=traj.time, state=state, load_factor=load_factor,
         envelope=envelope_of(limit), status=traj.status, status_time=traj.status_time,
         trim_status=trim_status.astype(jnp.int32), limit=limit,
     )  # fmt: skip
@@ -243,7 +300,8 @@ def fly_rigid_body_task(settings: tuple, sample: Sample, timing: Timing) -> Flig
         controls = f16.Controls(c.throttle, c.elevator, c.aileron, c.rudder)
         return f16.outputs(params, s, controls, sample.wind, t).load_factor, f16.envelope_limit(params, s, sample.wind, t)
 
-    return _closed_loop(fly_rigid_body, params, gains, initial, ap, values, trim.status, at, settings, sample, timing)
+    return _closed_loop(fly_rigid_body, params, gains, initial, ap, values, trim.status, at, settings, sample, timing,
+                        surfaces=True)
 
 
 register_task(
@@ -253,6 +311,6 @@ register_task(
 )  # fmt: skip
 register_task(
     "autopilot", fly_rigid_body_task, model="rigid_body", parse=parse, initial=INITIAL, params=RIGID_BODY_PARAMS,
-    state_units=STATE_UNITS,
+    state_units=RIGID_BODY_STATE_UNITS,
     description="rigid-body F-16: trim, then closed loop (inner loops, speed law, altitude, heading and track loops)",
 )  # fmt: skip

@@ -169,9 +169,15 @@ def metrics(flight: Flight, nominal_xy: jnp.ndarray, trajectory_every: int) -> d
         "peak_load_factor": jnp.max(jnp.where(inflight, flight.load_factor, -jnp.inf)),
     }
     out.update({f"final_{name}": at_end(v) for name, v in flight.state.items()})
+    out.update({f"peak_{name}": jnp.max(jnp.where(inflight, jnp.abs(flight.state[name]), -jnp.inf))
+                for name in PEAK_FIELDS if name in flight.state})  # fmt: skip
     out.update({f"trajectory_{name}": flight.state[name][::trajectory_every] for name in ("x", "y", "h")})
     return out
 
+
+PEAK_FIELDS = ("elevator", "aileron", "rudder")
+"""State fields whose largest magnitude until the end is a result column ``peak_<name>``, where a
+task stores them (the rigid body's surface commands, rad)."""
 
 RESULT_COLUMNS = {
     "index": ("", "sample index (its draws come from fold_in(key(seed), index))"),
@@ -200,6 +206,8 @@ def columns(sweep: Sweep) -> dict[str, dict[str, str]]:
         cols[name] = {"unit": unit, "description": f"drawn input: {spec.description} ({dist.describe(spec.unit)} in the file)"}
     for name, unit in task.state_units.items():
         cols[f"final_{name}"] = {"unit": unit, "description": f"state {name} at touchdown (interpolated) or at the end"}
+        if name in PEAK_FIELDS:
+            cols[f"peak_{name}"] = {"unit": unit, "description": f"largest magnitude of {name} until the end"}
     for name in ("x", "y", "h"):
         what = {"x": "north position", "y": "east position", "h": "altitude"}[name]
         cols[f"trajectory_{name}"] = {"unit": "m", "description": f"{what} at trajectory_time (one row per sample)"}
