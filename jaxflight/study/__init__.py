@@ -16,9 +16,10 @@ __getattr__, __dir__ = _lazy.attach(
     __name__,
     names={
         "jaxflight.study._catalogue": ("EXPERIMENTS", "MANEUVERS", "PAPER_MAX_HORIZONTAL_M", "STEPS"),
-        "jaxflight.study._experiments": ("AIRSPEED", "ALTITUDE", "Setup", "check_dt", "crab_sideslip", "rk4_stable", "run",
+        "jaxflight.study._experiments": ("AIRSPEED", "ALTITUDE", "Setup", "check_dt", "crab_sideslip", "run",
                                          "run_maneuvers", "same_program", "setup", "stability_limit"),
         "jaxflight.study._fidelity": ("fidelity_map", "fidelity_summary_lines"),
+        "jaxflight.integrate": ("rk4_stable",),  # where it lives; the study's dt checks use it
         "jaxflight.study._metrics": ("path_differences", "step_metrics"),
         "jaxflight.study._reproduce": ("compute_metrics", "reproduce"),
     },

@@ -30,7 +30,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxflight import autopilot, f16, integrate
-from jaxflight.integrate import rk4_stable
 from jaxflight import point_mass as pm
 from jaxflight.study._catalogue import APPROACH_START, CROSSWIND, EXPERIMENTS, GLIDE_SLOPE_DEG, MANEUVERS, STEPS
 from jaxflight.wind import Wind
