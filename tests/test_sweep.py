@@ -550,3 +550,116 @@ def test_rigid_body_autopilot_task_holds_its_trim_in_a_crosswind(tmp_path):
     trims = [float(f16.air_data(params, f16.trim(params.replace(xcg=float(x)), 200.0, 3000.0).state).alpha) for x in res["params_xcg"]]
     assert abs(trims[0] - trims[1]) > 1e-4  # the two cg positions trim apart by more than the tolerance below
     np.testing.assert_allclose(res["final_alpha"], trims, atol=2e-5)
+
+
+# ---- point-mass tables from a calibration file -------------------------------------------------
+
+_FILE_SWEEP = """
+[sweep]
+name = "from_a_file"
+model = "point_mass"
+samples = 2
+duration = 6.0
+dt = 0.02
+batch = 2
+chunk_size = 2
+[initial]
+airspeed = 180.0
+altitude = 2500.0
+[params]
+mass = {{ distribution = "uniform", low = 9000.0, high = 9500.0 }}
+{extra}
+[maneuver]
+kind = "schedule"
+tables = "{tables}"
+time = [0.0, 2.0, 6.0]
+delta_phi_deg = [0.0, 20.0, 20.0]
+"""
+
+
+def _one_condition_file(path: Path, altitude=3000.0, airspeed=200.0, tau_scale=1.0) -> Path:
+    from jaxflight import point_mass as pm
+
+    p = pm.calibrated_params(altitude, airspeed)
+    p = p.replace(tau_alpha=p.tau_alpha * tau_scale)
+    return pm.save_calibration(path, [pm.condition_record(p, altitude, airspeed, {"test": "one condition"})])
+
+
+def _shipped_grid(tmp_path) -> Path:
+    """A copy of the shipped calibration schedule (1-9 km x 150-250 m/s) as grid.json in ``tmp_path``."""
+    path = tmp_path / "grid.json"
+    path.write_bytes((ROOT / "jaxflight" / "data" / "point_mass_calibration.json").read_bytes())
+    return path
+
+
+def test_a_one_condition_calibration_file_flies_its_params(tmp_path):
+    """The sweep's flight with a calibration file's tables against the trim and rollout computed
+    here from the file's params (loaded by point_mass.load_params)."""
+    from jaxflight import point_mass as pm
+
+    _one_condition_file(tmp_path / "cal.json")
+    (tmp_path / "s.toml").write_text(_FILE_SWEEP.format(tables="cal.json", extra=""))
+    sweep = sw.load_sweep(tmp_path / "s.toml")  # the path is taken from the sweep file's folder
+    assert sweep.settings[3] == "file" and sweep.settings[4] == str((tmp_path / "cal.json").resolve())
+    sample = sw.draw(sweep, jnp.asarray(1))
+    flight = jax.jit(lambda s: sw.fly(sweep, s))(sample)
+    params = pm.load_params(tmp_path / "cal.json", dtype=jnp.float64).replace(mass=sample.inputs["params_mass"])
+    trim = pm.trim(params, 180.0, 2500.0)
+
+    def command(t, state):
+        del state
+        c = trim.command
+        return c.replace(phi=c.phi + jnp.interp(t, jnp.array([0.0, 2.0, 6.0]), jnp.radians(jnp.array([0.0, 20.0, 20.0]))))
+
+    traj = pm.simulate(params, trim.state, command, n_steps=300, dt=0.02, save_every=sweep.save_every, check_envelope=False)
+    for k in ("x", "y", "h", "phi", "V"):
+        np.testing.assert_allclose(flight.state[k], getattr(traj.state, k), rtol=1e-12, atol=1e-9)
+    assert float(flight.state["phi"][-1]) > np.radians(15.0)  # the bank step was flown
+    # the same through schedule_settings, and the data's digest is in the sweep's identity
+    built = sw.schedule_settings([0.0, 2.0, 6.0], {"phi": np.radians([0.0, 20.0, 20.0])}, tables=tmp_path / "cal.json")
+    assert built[3:] == sweep.settings[3:]
+    _one_condition_file(tmp_path / "cal.json", tau_scale=1.5)
+    assert sw.load_sweep(tmp_path / "s.toml").digest != sweep.digest
+    from jaxflight.sweep import _point_mass
+
+    _point_mass._file_params.cache_clear()  # as in a new process: a process keeps the params it has read
+    with pytest.raises(ValueError, match="changed since the sweep was read"):
+        sw.fly(sweep, sample)
+
+
+def test_the_shipped_schedule_as_a_file_flies_as_the_scheduled_tables(tmp_path):
+    _shipped_grid(tmp_path)
+    flights = {}
+    for name, tables in (("file", str(tmp_path / "grid.json")), ("shipped", "scheduled")):
+        sweep = sw.parse_sweep(_FILE_SWEEP.format(tables=tables, extra=""))
+        flights[name] = jax.jit(lambda s, sweep=sweep: sw.fly(sweep, s))(sw.draw(sweep, jnp.asarray(0)))
+    for k in ("x", "y", "h", "V"):
+        np.testing.assert_array_equal(flights["file"].state[k], flights["shipped"].state[k])
+
+
+@pytest.mark.parametrize(
+    "tables, extra, words",
+    [
+        ("missing.json", "", ["s.toml:18: [maneuver] tables", "no such calibration file"]),
+        ("cal.txt", "", ["s.toml:18: [maneuver] tables", "calibration file's path (.json"]),
+        ("bad.json", "", ["s.toml:18: [maneuver] tables", "not valid JSON"]),
+        ("grid.json", 'tau_phi = { distribution = "uniform", low = 0.3, high = 0.5 }', ["[params] tau_phi", "cannot be dispersed"]),
+    ],
+)
+def test_bad_calibration_files_name_the_line_and_field(tmp_path, tables, extra, words):
+    (tmp_path / "bad.json").write_text('{"format": ')
+    _shipped_grid(tmp_path)
+    (tmp_path / "s.toml").write_text(_FILE_SWEEP.format(tables=tables, extra=extra))
+    with pytest.raises(sw.SweepConfigError) as err:
+        sw.load_sweep(tmp_path / "s.toml")
+    for w in words:
+        assert w in str(err.value), str(err.value)
+
+
+def test_a_calibration_grid_refuses_a_start_outside_it(tmp_path):
+    _shipped_grid(tmp_path)
+    text = _FILE_SWEEP.format(tables=str(tmp_path / "grid.json"), extra="").replace("altitude = 2500.0", "altitude = 250.0")
+    with pytest.raises(sw.SweepConfigError, match="250 m is outside the grid"):
+        sw.parse_sweep(text)
+    _one_condition_file(tmp_path / "one.json")  # one condition: held wherever the flight goes
+    assert sw.parse_sweep(text.replace(str(tmp_path / "grid.json"), str(tmp_path / "one.json"))).settings[3] == "file"

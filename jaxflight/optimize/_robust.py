@@ -28,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import io
+import json
 import math
 import os
 import time
@@ -142,7 +143,10 @@ def _track(sweep) -> float:
 
 
 def _tables(sweep) -> str:
-    return sweep.settings[3] if len(sweep.settings) > 3 else "table1"
+    """The sweep's point-mass tables as :func:`jaxflight.sweep.schedule_settings` takes them
+    (``"table1"``, ``"scheduled"`` or a calibration file's path)."""
+    extra = sweep.settings[3:]
+    return "table1" if not extra else (extra[1] if extra[0] == "file" else extra[0])
 
 
 def threshold_of(sweep, height: float = AIM_HEIGHT) -> Threshold:
@@ -186,7 +190,8 @@ class RobustSchedule:
         seed: the seed they were drawn with.
         spread: the weight of the standard deviation in the objective.
         threshold: the :class:`Threshold`.
-        tables: the point-mass tables the sweep flies.
+        tables: the point-mass tables the sweep flies (``"table1"``, ``"scheduled"`` or a
+            calibration file's path).
         seconds: wall time of the optimisation, compilation included.
         bounds: channel -> the largest offset allowed (rad, or N for thrust).
     """
@@ -260,7 +265,7 @@ class RobustSchedule:
         """This schedule as a sweep file's ``[maneuver]`` table (deg and N, offsets from the trim)."""
         lines = ["[maneuver]", 'kind = "schedule"']
         if self.tables != "table1":
-            lines.append(f'tables = "{self.tables}"')
+            lines.append(f"tables = {json.dumps(self.tables)}")
         lines.append("time = [" + ", ".join(f"{t:g}" for t in self.times) + "]  # s")
         for field, values in self.commands.items():
             if field == "thrust":

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import functools
 import math
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -91,27 +92,55 @@ def parse(document: dict, loc: Locator, duration: float) -> tuple:
 
 TABLES = ("table1", "scheduled")
 """The tables the point-mass tasks fly, ``[maneuver] tables``: ``"table1"`` (the default: the
-paper's Table 1 as C_L, C_D, C_C converted at its nodes, ``default_params(tables="wind")``) or
+paper's Table 1 as C_L, C_D, C_C converted at its nodes, ``default_params(tables="wind")``),
 ``"scheduled"`` (the shipped calibration followed along the flight,
 :func:`jaxflight.point_mass.calibrated_schedule`: interpolated at the current altitude and airspeed,
-a sample that leaves its grid ends ``left_envelope`` with limit ``schedule``). The ``*_scale``
+a sample that leaves its grid ends ``left_envelope`` with limit ``schedule``), or the path of a
+calibration file (``jaxflight calibrate --out``; relative to the sweep file's folder): its one
+condition's params held for the whole flight, or a file of several conditions followed along the
+flight like the shipped schedule (:func:`jaxflight.point_mass.load_schedule`). The ``*_scale``
 dispersions scale the tables (every node's), ``mass`` the mass; the ``tau_*`` dispersions are for
-Table 1 only."""
+params of one condition only (Table 1 or a one-condition file)."""
+
+
+def _calibration_file(value, base: Path | None = None) -> tuple:
+    """``("file", absolute path, the data's sha256, conditions)`` of a calibration file (``ValueError``
+    saying why if it is not one); a relative ``value`` is taken from ``base`` (default: here)."""
+    path = Path(value).expanduser()
+    if not path.is_absolute() and base is not None:
+        path = base / path
+    doc = pm.read_calibration(path)
+    return ("file", str(path.resolve()), doc["sha256"], len(doc["conditions"]))
 
 
 def tables_setting(document: dict, loc: Locator) -> tuple:
     """``[maneuver] tables`` checked: ``()`` for Table 1 (the settings, and so a sweep's identity, as
-    before the option), ``("scheduled",)`` for the schedule."""
+    before the option), ``("scheduled",)`` for the schedule, ``("file", path, sha256)`` for a
+    calibration file (its data's digest in the sweep's identity)."""
     value = document["maneuver"].get("tables", "table1")
-    if value not in TABLES:
-        raise loc.error(("maneuver", "tables"), f"must be one of {', '.join(map(repr, TABLES))}, got {value!r}")
+    if not isinstance(value, str) or not value:
+        raise loc.error(("maneuver", "tables"), f"must be one of {', '.join(map(repr, TABLES))} or a calibration file's path, got {value!r}")
     if value == "table1":
         return ()
+    if value not in TABLES:
+        if not value.endswith(".json"):
+            raise loc.error(("maneuver", "tables"), f"must be one of {', '.join(map(repr, TABLES))} or a calibration file's path "
+                            f"(.json, from jaxflight calibrate --out), got {value!r}")  # fmt: skip
+        source = Path(loc.source)
+        try:
+            setting = _calibration_file(value, source.parent if source.is_file() else None)
+        except ValueError as exc:
+            raise loc.error(("maneuver", "tables"), str(exc)) from None
+        if setting[3] == 1:
+            return setting[:3]
+        grid = _file_grid(setting[1], setting[2])
+    else:
+        grid = _schedule_grid()
     taus = [k for k in document.get("params", {}) if k.startswith("tau_")]
     if taus:
-        raise loc.error(("params", taus[0]), 'cannot be dispersed with tables = "scheduled" (each node has its own time '
+        raise loc.error(("params", taus[0]), f'cannot be dispersed with tables = "{value}" (each node has its own time '
                         'constants): leave it out, or fly tables = "table1"')  # fmt: skip
-    hs, vs = _schedule_grid()
+    hs, vs = grid
     initial = document.get("initial", {})
     for key, grid, unit in (("altitude", hs, "m"), ("airspeed", vs, "m/s")):
         if key not in initial:
@@ -120,13 +149,18 @@ def tables_setting(document: dict, loc: Locator) -> tuple:
             if math.isfinite(b) and not grid[0] <= b <= grid[-1]:  # a normal's tails: per-sample statuses
                 raise loc.error(("initial", key), f"{b:g} {unit} is outside the grid of the scheduled tables ({grid[0]:g}-{grid[-1]:g} "
                                 f'{unit}): fly tables = "table1" there')  # fmt: skip
-    return ("scheduled",)
+    return ("scheduled",) if value == "scheduled" else setting[:3]
 
 
 @functools.lru_cache(maxsize=1)
 def _schedule_grid() -> tuple[tuple[float, ...], tuple[float, ...]]:
     schedule = _scheduled_params("float64")
     return schedule.altitude.breakpoints, schedule.airspeed.breakpoints
+
+
+def _file_grid(path: str, sha: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    schedule = _file_params(path, sha, "float64")
+    return tuple(schedule.altitude.breakpoints), tuple(schedule.airspeed.breakpoints)
 
 
 def check_initial(document: dict, loc: Locator) -> None:
@@ -175,12 +209,16 @@ def schedule_settings(times, commands: dict, *, interpolation: str = "linear", o
             per knot; NumPy or traced JAX arrays (to differentiate a flight by them).
         interpolation: ``"linear"`` or ``"step"``.
         offsets: the values are offsets from the trim's commands (``delta_*`` in a file), else absolute.
-        tables: :data:`TABLES`.
+        tables: :data:`TABLES`: ``"table1"``, ``"scheduled"`` or a calibration file's path.
     """
     if interpolation not in ("linear", "step"):
         raise ValueError(f'interpolation must be "linear" or "step", got {interpolation!r}')
-    if tables not in TABLES:
-        raise ValueError(f"tables must be one of {TABLES}, got {tables!r}")
+    if tables in TABLES:
+        source = () if tables == "table1" else (tables,)
+    elif isinstance(tables, (str, Path)) and str(tables).endswith(".json"):
+        source = _calibration_file(tables)[:3]
+    else:
+        raise ValueError(f"tables must be one of {TABLES} or a calibration file's path (.json), got {tables!r}")
     unknown = set(commands) - set(COMMANDS)
     if unknown:
         raise ValueError(f"unknown command fields {sorted(unknown)}; the schedule's are {list(COMMANDS)}")
@@ -195,7 +233,7 @@ def schedule_settings(times, commands: dict, *, interpolation: str = "linear", o
         return v if isinstance(v, jax.core.Tracer) else tuple(float(x) for x in np.asarray(v, dtype=np.float64).ravel())
 
     ordered = tuple((field, offsets, values_of(commands[field])) for field in COMMANDS if field in commands)
-    return (interpolation, times, ordered) + (() if tables == "table1" else (tables,))
+    return (interpolation, times, ordered) + source
 
 
 def schedule_at(interpolation: str, times: jnp.ndarray, values: jnp.ndarray, t: jnp.ndarray) -> jnp.ndarray:
@@ -218,15 +256,36 @@ def _scheduled_params(dtype: str) -> pm.ScheduledParams:
         return pm.calibrated_schedule(dtype)
 
 
-def sample_params(sample: Sample, dtype: str, tables: str = "table1") -> pm.Params | pm.ScheduledParams:
-    """The params of one sample: the ``tables`` (:data:`TABLES`) with the sample's dispersions."""
+@functools.lru_cache(maxsize=8)
+def _file_params(path: str, sha: str, dtype: str) -> pm.Params | pm.ScheduledParams:
+    """A calibration file's params: of its one condition, or a schedule of several (checked to hold
+    the data the sweep was read with)."""
+    with jax.ensure_compile_time_eval():
+        doc = pm.read_calibration(path)
+        if doc["sha256"] != sha:
+            raise ValueError(f"{path}: the calibration file changed since the sweep was read (its data's sha256 "
+                             f"{doc['sha256'][:12]}..., the sweep's {sha[:12]}...): read the sweep again")  # fmt: skip
+        if len(doc["conditions"]) == 1:
+            return pm.load_params(path, dtype=jnp.dtype(dtype))
+        return pm.load_schedule(path, dtype=jnp.dtype(dtype))
+
+
+def sample_params(sample: Sample, dtype: str, tables: str = "table1", *source) -> pm.Params | pm.ScheduledParams:
+    """The params of one sample: the ``tables`` (:data:`TABLES`; ``"file"`` with the file's path and
+    sha256 as ``source``) with the sample's dispersions."""
     x = sample.inputs
-    if tables == "scheduled":
-        schedule = _scheduled_params(dtype)
+    params = None
+    if tables == "file":
+        params = _file_params(*source, dtype)
+    elif tables == "scheduled":
+        params = _scheduled_params(dtype)
+    if isinstance(params, pm.ScheduledParams):
+        schedule = params
         nodes = {n: v * x[f"params_{n}_scale"] if f"params_{n}_scale" in x else v for n, v in schedule.nodes.items()}
         base = schedule.base.replace(mass=x["params_mass"]) if "params_mass" in x else schedule.base
         return schedule.replace(base=base, nodes=nodes)
-    params = _default_params(dtype)
+    if params is None:
+        params = _default_params(dtype)
     changes = {name: x[f"params_{name}"] for name in ("mass", *pm.TAU_NAMES) if f"params_{name}" in x}
     for table in ("cl", "cd", "cc"):
         if f"params_{table}_scale" in x:
