@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import tempfile
+from dataclasses import replace as dataclasses_replace
 import time
 from pathlib import Path
 
@@ -180,6 +181,45 @@ def rigid_body(base, saved: dict, n: int, judge: int, max_iter: int, root: Path)
     return out
 
 
+def calibrated(base, saved: dict, calibration: Path, n: int, judge: int, max_iter: int, root: Path) -> dict:
+    """The default robust schedule optimised on the point mass flying ``calibration`` (a calibration
+    file, e.g. ``jaxflight calibrate --altitude 250 --airspeed 90``) in place of Table 1, at the same
+    threshold, judged on the point mass (that calibration) and on the rigid body."""
+    import json
+
+    import numpy as np
+
+    threshold = optimize.Threshold(saved["threshold_m"])
+    on_file = base.replace(settings=sweep.schedule_settings((0.0,), {}, tables=calibration))
+    path = root / "robust_calibrated.json"
+    if path.exists():
+        s = optimize.RobustSchedule.from_json(json.loads(path.read_text()))
+    else:
+        s = optimize.robust_schedule(on_file, samples=256, threshold=threshold, max_iter=max_iter,
+                                     checkpoint=root / "robust_calibrated.npz")  # fmt: skip
+        path.write_text(json.dumps(s.to_json(), default=float))
+    out = {"calibration": str(calibration), "status": s.status, "iterations": s.iterations, "optimisation_s": s.seconds,
+           "training": s.training, "commands": {f: list(v) for f, v in s.commands.items()}}  # fmt: skip
+    nominal = optimize.judge_schedule(dataclasses_replace(s, commands={f: (0.0,) * len(s.times) for f in s.commands}),
+                                      on_file, root / "calibrated_nominal_point_mass", samples=judge)  # fmt: skip
+    out["nominal_point_mass"] = nominal
+    out["judged"] = optimize.judge_schedule(s, on_file, root / "robust_calibrated_point_mass", samples=judge)
+    flown = optimize.judge_schedule(s, base, root / "robust_calibrated_rigid_body", samples=n, model="rigid_body")
+    d = optimize.flight_distances(root / "robust_calibrated_point_mass", root / "robust_calibrated_rigid_body")
+    flown["from_point_mass"] = {k: v for k, v in d.items() if k.endswith("_m")}
+    with np.load(root / "robust_calibrated_point_mass" / "misses.npz") as f:
+        out["point_mass_same_winds"] = optimize.miss_statistics({k: f[k][:n] for k in f.files})
+    out["rigid_body"] = flown
+    j, r = out["judged"], flown
+    print(f"on the calibrated point mass: {s.status} in {s.iterations} iterations ({s.seconds:.0f} s); point mass on {judge} "
+          f"fresh winds p95 {j['p95_m']:.1f} m (calm-air optimum {nominal['p95_m']:.1f} m); rigid body on {n}: mean "
+          f"{r['mean_m']:.1f} m, p95 {r['p95_m']:.1f} m, max {r['max_m']:.1f} m (cross {r['cross_mean_m']:+.1f} +- "
+          f"{r['cross_std_m']:.1f} m, height {r['height_error_mean_m']:+.1f} +- {r['height_error_std_m']:.1f} m); apart "
+          f"{d['horizontal_median_m']:.1f} / {d['horizontal_max_m']:.1f} m horizontally, {d['vertical_median_m']:.1f} / "
+          f"{d['vertical_max_m']:.1f} m vertically")  # fmt: skip
+    return out
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--samples", type=int, default=256, help="training winds of the robust optimum")
@@ -189,6 +229,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--json", type=Path)
     ap.add_argument("--float32-only", action="store_true",
                     help="only the float32 check, of the robust schedule in benchmarks/results/robust_approach.json")  # fmt: skip
+    ap.add_argument("--calibrated", type=Path, metavar="FILE",
+                    help="with --rigid-body: also the default robust schedule optimised on the point mass with this "
+                         "calibration file in place of Table 1")  # fmt: skip
     ap.add_argument("--rigid-body", type=int, metavar="N",
                     help="only the rigid-body flights (N fresh winds) of the saved schedules and of one without sideslip")
     args = ap.parse_args(argv)
@@ -204,6 +247,9 @@ def main(argv=None) -> dict:
         result = {"benchmark": "robust_approach_rigid_body", "date": time.strftime("%Y-%m-%d"), "machine": _machine(),
                   "cpu_count": jax.local_device_count(), "jax": jax.__version__, "judge": args.judge,
                   **rigid_body(base, saved, args.rigid_body, args.judge, args.max_iter, root)}  # fmt: skip
+        if args.calibrated is not None:
+            result["calibrated"] = calibrated(base, saved, args.calibrated.resolve(), args.rigid_body, args.judge,
+                                              args.max_iter, root)  # fmt: skip
         write_json(args.json, result)
         return result
     if args.float32_only:
