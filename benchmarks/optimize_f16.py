@@ -15,6 +15,7 @@ Run:
     python benchmarks/optimize_f16.py --json benchmarks/results/optimize_f16.json
     python benchmarks/optimize_f16.py --climb 200x10 --refine 10000 --json benchmarks/results/optimize_f16.json
         # also each problem at 10,000 RK4 steps, from its optimum (about 20 minutes)
+    python benchmarks/optimize_f16.py --climb 200x10 --tables smooth --json benchmarks/results/optimize_f16_smooth_tables.json    # the rounded-kink tables
     python benchmarks/optimize_f16.py --only reversal --reversal 500x20    # 10,000 RK4 steps, cold
 """
 
@@ -40,11 +41,11 @@ def _size(text: str) -> tuple[int, int]:
     return intervals, substeps
 
 
-def run(name: str, intervals: int, substeps: int, segments: int | None = None, warm=None) -> dict:
+def run(name: str, intervals: int, substeps: int, segments: int | None = None, warm=None, tables: str = "cubic") -> dict:
     """Solve (from the built-in guess, or from the solution ``warm`` of a coarser transcription,
     with mu_init 1e-3 as ``jaxflight optimize --warm-from`` does) and fly the optimum."""
     segments = segments or intervals // 5
-    problem, data, guess = problems.f16_problem(name, intervals, segments, substeps)
+    problem, data, guess = problems.f16_problem(name, intervals, segments, substeps, tables=tables)
     options = optimize.Options(hessian="bfgs", max_iter=1500)
     if warm is not None:
         guess, options = optimize.guess_from(problem, warm), options._replace(mu_init=1e-3)
@@ -86,19 +87,21 @@ def main(argv=None) -> dict:
     ap.add_argument("--only", choices=("reversal", "climb"), help="solve one problem (and skip the derivative cost)")
     ap.add_argument("--refine", type=int, metavar="STEPS", default=0,
                     help="also re-solve each problem with at least STEPS RK4 steps (more per interval), from its optimum")  # fmt: skip
+    ap.add_argument("--tables", choices=("cubic", "smooth"), default="cubic",
+                    help="how the calibrated tables are made smooth (Params.smooth; default cubic, the problems')")  # fmt: skip
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
     result = {"benchmark": "optimize_f16", "date": time.strftime("%Y-%m-%d"), "machine": _machine(),
-              "cpu_count": jax.device_count(), "jax": jax.__version__, "hessian": "bfgs"}  # fmt: skip
+              "cpu_count": jax.device_count(), "jax": jax.__version__, "hessian": "bfgs", "tables": args.tables}  # fmt: skip
     for name, (intervals, substeps) in (("reversal", args.reversal), ("climb", args.climb)):
         if args.only not in (None, name):
             continue
-        result[name], setup, coarse = run(name, intervals, substeps)
+        result[name], setup, coarse = run(name, intervals, substeps, tables=args.tables)
         if name == "reversal":
             reversal = setup
         if args.refine:
             fine = -(-args.refine // intervals)
-            result[f"{name}_refined"], _, _ = run(name, intervals, fine, warm=coarse)
+            result[f"{name}_refined"], _, _ = run(name, intervals, fine, warm=coarse, tables=args.tables)
     if args.only is None:
         result["reversal_derivatives"] = derivative_cost(*reversal)
         print_derivatives(result["reversal_derivatives"], "the reversal's segments")

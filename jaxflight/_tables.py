@@ -1,4 +1,4 @@
-"""Differentiable table lookups (1-D and 2-D): piecewise linear, or natural cubic splines.
+"""Differentiable table lookups (1-D and 2-D): piecewise linear, natural cubic splines, or piecewise linear with rounded kinks.
 
 The Stevens & Lewis tables are interpolated linearly between breakpoints and
 extrapolated linearly from the end segments (book, Appendix A; the Fortran
@@ -22,8 +22,12 @@ Gradients:
 
 A 2-D table may instead be interpolated by natural cubic splines through the same
 nodes (``Table2D(..., interpolation="cubic")``, tensor product, the end cubics
-continued outside): twice continuously differentiable, for optimisers, whose optima
-of piecewise-linear tables sit on breakpoints, where no derivative exists.
+continued outside), or bilinearly with every breakpoint's kink rounded
+(``interpolation="smooth"``): both twice continuously differentiable, for optimisers,
+whose optima of piecewise-linear tables sit on breakpoints, where no derivative
+exists. The splines depart from the bilinear surface between nodes by the tables'
+curvature; the rounded surface equals it except within :data:`SMOOTH_WIDTH` of a cell
+around each breakpoint.
 
 Why a gather: it is the fastest of the lookup forms ``benchmarks/lookup.py``
 measures (hat weights by matrix products or elementwise, one ``dynamic_slice``),
@@ -39,8 +43,13 @@ import numpy as np
 
 from jaxflight._pytree import pytree_dataclass, static
 
-INTERPOLATIONS = ("linear", "cubic")
-"""How a :class:`Table2D` interpolates: bilinearly, or by natural cubic splines (tensor product)."""
+INTERPOLATIONS = ("linear", "cubic", "smooth")
+"""How a :class:`Table2D` interpolates: bilinearly, by natural cubic splines (tensor product), or
+bilinearly with the kinks at its breakpoints rounded (:meth:`Axis.smooth_weights`)."""
+
+SMOOTH_WIDTH = 0.25
+"""Half-width of the rounding of ``interpolation="smooth"`` at a breakpoint, as a fraction of the
+narrower of the two cells beside it."""
 
 
 def natural_spline_matrix(knots) -> np.ndarray:
@@ -79,6 +88,18 @@ def _cell_spline_weights(knots, K, i, f):
 @functools.lru_cache(maxsize=64)
 def _spline_matrix(breakpoints: tuple[float, ...]) -> np.ndarray:
     return natural_spline_matrix(np.asarray(breakpoints))
+
+
+def _rounded_ramp(t, w):
+    """max(t, 0) rounded over |t| < w, twice continuously differentiable and through (0, 0): the
+    ramp convolved with the triangular kernel of half-width ``w`` (area 1), less w / 6 times the
+    bump (1 - (t / w)^2)^3 that puts it back through the breakpoint. Equal to the ramp for
+    |t| >= w; between, at most 0.07 w from it."""
+    u2 = (t / w) ** 2
+    bump = (w / 6.0) * (1.0 - u2) ** 3
+    below = (t + w) ** 3 / (6.0 * w * w) - bump
+    above = t + (w - t) ** 3 / (6.0 * w * w) - bump
+    return jnp.where(t <= -w, 0.0, jnp.where(t < 0.0, below, jnp.where(t < w, above, t)))
 
 
 def lerp(lo: jnp.ndarray, hi: jnp.ndarray, f: jnp.ndarray) -> jnp.ndarray:
@@ -155,6 +176,35 @@ class Axis:
         width = jnp.asarray(steps, x.dtype)[k]
         return Cell(index=k, offset=(x - left) / width)
 
+    def smooth_weights(self, c: Cell) -> jnp.ndarray:
+        """Weights (size,) of the piecewise-linear interpolant through this axis' nodes with the
+        kink at each interior breakpoint x_k rounded over |x - x_k| < w_k (w_k =
+        :data:`SMOOTH_WIDTH` times the narrower cell beside it): the interpolant's slope change
+        there spread by a triangular kernel (its convolution with the kernel), less a bump that
+        puts it back through the node (:func:`_rounded_ramp`). The result is twice continuously
+        differentiable, passes through every node, equals the interpolant outside those bands
+        (continued linearly beyond the ends) and differs from it inside them by at most 0.07 w_k
+        times the slope change."""
+        bp = np.asarray(self.breakpoints)
+        h = np.diff(bp)
+        n = bp.size
+        dtype = c.offset.dtype
+        x = jnp.asarray(bp[:-1], dtype)[c.index] + c.offset * jnp.asarray(h, dtype)[c.index]
+        base = np.zeros((2, n))
+        base[0, 0] = 1.0
+        base[1, 0], base[1, 1] = -1.0 / h[0], 1.0 / h[0]  # y_0 + (x - x_0) (y_1 - y_0) / h_0
+        weights = jnp.asarray(base[0], dtype) + (x - bp[0]) * jnp.asarray(base[1], dtype)
+        if n > 2:
+            # the slope changes s_k - s_{k-1} at the interior breakpoints, as rows over the values
+            change = np.zeros((n - 2, n))
+            for k in range(1, n - 1):
+                change[k - 1, k - 1] += 1.0 / h[k - 1]
+                change[k - 1, k] += -1.0 / h[k - 1] - 1.0 / h[k]
+                change[k - 1, k + 1] += 1.0 / h[k]
+            width = SMOOTH_WIDTH * np.minimum(h[:-1], h[1:])
+            weights = weights + _rounded_ramp(x - jnp.asarray(bp[1:-1], dtype), jnp.asarray(width, dtype)) @ jnp.asarray(change, dtype)
+        return weights
+
     def spline_weights(self, c: Cell) -> jnp.ndarray:
         """Weights (size,) of the natural cubic spline through this axis' nodes at cell ``c``."""
         knots = jnp.asarray(self.breakpoints, c.offset.dtype)
@@ -209,15 +259,17 @@ class Table1D:
 
 @pytree_dataclass
 class Table2D:
-    """A table over two axes, interpolated bilinearly or by natural cubic splines (tensor product).
+    """A table over two axes, interpolated bilinearly, by natural cubic splines (tensor product) or
+    bilinearly with rounded kinks.
 
     Attributes:
         row_axis, col_axis: the breakpoints of the first and second axis.
         values: array of shape ``(row_axis.size, col_axis.size)``, or with
             trailing dimensions for several quantities over the same axes
             (one lookup then reads all of them).
-        interpolation: ``"linear"`` (bilinear; the default and the book's) or ``"cubic"``
-            (natural cubic splines through the same nodes; static).
+        interpolation: ``"linear"`` (bilinear; the default and the book's), ``"cubic"``
+            (natural cubic splines through the same nodes) or ``"smooth"`` (bilinear with the
+            kinks at the breakpoints rounded, :meth:`Axis.smooth_weights`); static.
     """
 
     values: jnp.ndarray
@@ -245,8 +297,10 @@ class Table2D:
     def at(self, ca: Cell, cb: Cell) -> jnp.ndarray:
         """Value at precomputed cells ``ca`` (rows) and ``cb`` (columns)."""
         v = self.values
-        if self.interpolation == "cubic":
-            return jnp.tensordot(self.row_axis.spline_weights(ca), jnp.tensordot(self.col_axis.spline_weights(cb), v, (0, 1)), (0, 0))
+        if self.interpolation != "linear":
+            wa, wb = (self.row_axis.spline_weights(ca), self.col_axis.spline_weights(cb)) if self.interpolation == "cubic" else (
+                self.row_axis.smooth_weights(ca), self.col_axis.smooth_weights(cb))  # fmt: skip
+            return jnp.tensordot(wa, jnp.tensordot(wb, v, (0, 1)), (0, 0))
         i, j = ca.index, cb.index
         trailing = (1,) * (v.ndim - 2)
         fa, fb = ca.offset.reshape(ca.offset.shape + trailing), cb.offset.reshape(cb.offset.shape + trailing)
@@ -260,7 +314,7 @@ class Table2D:
         no slice of a stacked result to undo.
         """
         v = self.values
-        if self.interpolation == "cubic":
+        if self.interpolation != "linear":
             value = self.at(ca, cb)
             return tuple(value[..., k] for k in range(v.shape[-1]))
         i, j = ca.index, cb.index

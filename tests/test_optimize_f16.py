@@ -157,6 +157,28 @@ def test_shipped_problem_files_build_the_problems_they_describe():
     np.testing.assert_allclose(cproblem.terminal(level, None, 50.0, cdata), 0.0, atol=1e-9)
 
 
+def test_the_problems_smoothed_params_trim_as_the_calibrated_tables_do():
+    """Params.smooth("smooth") keeps the calibrated aircraft: where the level trim's alpha lies
+    outside every rounding band, its trim thrust is the bilinear params'; the natural cubic
+    splines through the nodes (smooth()'s default, the F-16 problems') lose 12-15 % of it there."""
+    from jaxflight import point_mass as pm
+    from jaxflight._tables import SMOOTH_WIDTH
+
+    for h, v in ((6000.0, 225.0), (3000.0, 200.0), (9000.0, 250.0)):
+        p = pm.calibrated_params(h, v)
+        sharp, smooth = pm.trim(p, v, h), pm.trim(p.smooth("smooth"), v, h)
+        bp = np.asarray(p.cd.row_axis.breakpoints)
+        assert np.min(np.abs(float(sharp.state.alpha) - bp)) > SMOOTH_WIDTH * np.min(np.diff(bp))  # outside the bands
+        np.testing.assert_allclose(float(smooth.command.thrust), float(sharp.command.thrust), rtol=1e-8)
+        assert float(pm.trim(p.smooth(), v, h).command.thrust) < 0.92 * float(sharp.command.thrust)
+    with pytest.raises(ValueError, match="'cubic' or 'smooth'"):
+        p.smooth("linear")
+    from jaxflight.optimize import problems
+
+    assert problems.f16_data(tables="smooth")["params"].cd.interpolation == "smooth"
+    assert problems.f16_data()["params"].cd.interpolation == "cubic"
+
+
 @pytest.mark.slow
 def test_a_problem_file_solves_from_the_command_line(tmp_path):
     """End to end on a few iterations: the solve starts where the file says, stops at the iteration

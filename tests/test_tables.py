@@ -636,3 +636,92 @@ def test_an_unknown_interpolation_is_refused_and_stacks_must_agree():
     with pytest.raises(ValueError, match="interpolation"):
         stack(cubic, linear)
     assert stack(cubic, cubic).interpolation == "cubic"
+
+
+# ---------------------------------------------------------------- rounded kinks ("smooth")
+
+
+def _smooth_table():
+    values = np.random.default_rng(7).normal(size=(len(SPLINE_ROWS), len(SPLINE_COLS), 2))
+    axes = dict(row_axis=Axis(SPLINE_ROWS, "alpha"), col_axis=Axis(SPLINE_COLS, "beta"))
+    return values, Table2D(jnp.asarray(values), interpolation="smooth", **axes), Table2D(jnp.asarray(values), **axes)
+
+
+def _half_widths(bp):
+    h = np.diff(bp)
+    from jaxflight._tables import SMOOTH_WIDTH
+
+    return SMOOTH_WIDTH * np.minimum(h[:-1], h[1:])
+
+
+def _rounded_1d(bp, y, x):
+    """The piecewise-linear interpolant of (bp, y) with each interior kink rounded as documented,
+    computed here by numerical convolution: its slope change at x_k spread by the triangular kernel
+    of half-width w_k (quadrature of the ramp against the kernel), less (w_k / 6)(1 - (t/w_k)^2)^3."""
+    bp, y = np.asarray(bp, float), np.asarray(y, float)
+    s = np.diff(y) / np.diff(bp)
+    out = y[0] + s[0] * (x - bp[0])
+    for k, w in zip(range(1, bp.size - 1), _half_widths(bp)):
+        t = x - bp[k]
+        # Gauss-Legendre on the pieces between the integrand's kinks (-w, 0, t, w): exact there
+        cuts = np.unique(np.clip([-w, 0.0, t, w], -w, w))
+        nodes, weights = np.polynomial.legendre.leggauss(4)
+        ramp = 0.0
+        for lo, hi in zip(cuts[:-1], cuts[1:]):
+            tau = 0.5 * (hi - lo) * nodes + 0.5 * (hi + lo)
+            ramp += 0.5 * (hi - lo) * np.sum(weights * np.maximum(t - tau, 0.0) * (w - np.abs(tau)) / w**2)
+        bump = (w / 6.0) * (1.0 - (t / w) ** 2) ** 3 if abs(t) < w else 0.0
+        out += (s[k] - s[k - 1]) * (ramp - bump)
+    return out
+
+
+def test_smooth_table_is_the_bilinear_one_away_from_its_breakpoints_and_at_its_nodes():
+    values, smooth, linear = _smooth_table()
+    wa, wb = _half_widths(np.array(SPLINE_ROWS)), _half_widths(np.array(SPLINE_COLS))
+    rng = np.random.default_rng(3)
+    checked = 0
+    for a, b in zip(rng.uniform(-12 * DEG, 22 * DEG, 400), rng.uniform(-0.15, 0.15, 400)):
+        if np.any(np.abs(a - np.array(SPLINE_ROWS[1:-1])) < wa) or np.any(np.abs(b - np.array(SPLINE_COLS[1:-1])) < wb):
+            continue
+        checked += 1
+        want = [interp2(SPLINE_ROWS, SPLINE_COLS, values[:, :, k], a, b) for k in range(2)]
+        np.testing.assert_allclose(np.asarray(smooth(jnp.asarray(a), jnp.asarray(b))), want, rtol=1e-12, atol=1e-12)
+    assert checked > 100
+    for i, a in enumerate(SPLINE_ROWS):
+        for j, b in enumerate(SPLINE_COLS):
+            np.testing.assert_allclose(np.asarray(smooth(a, b)), values[i, j], rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("j", [0, 2, 4])
+def test_smooth_table_rounds_each_kink_as_documented_and_stays_near_the_bilinear_surface(j):
+    values, smooth, linear = _smooth_table()
+    bp = np.array(SPLINE_ROWS)
+    y = values[:, j, 0]
+    slope_change = np.abs(np.diff(np.diff(y) / np.diff(bp)))
+    for k, w in zip(range(1, bp.size - 1), _half_widths(bp)):
+        for t in np.linspace(-1.2 * w, 1.2 * w, 13):
+            x = bp[k] + t
+            got = float(smooth(jnp.asarray(x), jnp.asarray(SPLINE_COLS[j]))[0])
+            np.testing.assert_allclose(got, _rounded_1d(bp, y, x), rtol=0, atol=1e-9)
+            bilinear = float(np.interp(x, bp, y))
+            assert abs(got - bilinear) <= 0.0685 * w * slope_change[k - 1] + 1e-12
+
+
+def test_smooth_table_is_twice_continuously_differentiable():
+    _, smooth, _ = _smooth_table()
+    b = jnp.asarray(0.02)
+    d1 = jax.grad(lambda x: smooth(x, b)[0])
+    d2 = jax.grad(d1)
+    w = _half_widths(np.array(SPLINE_ROWS))[1]
+    e = 1e-10  # the second derivative changes by e / w^2 times the slope change over e: below the tolerance
+    for at in (5 * DEG, 5 * DEG - w, 5 * DEG + w):  # a breakpoint and the ends of its rounding
+        for derivative in (d1, d2):
+            left, right = float(derivative(jnp.asarray(at - e))), float(derivative(jnp.asarray(at + e)))
+            assert abs(left - right) < 1e-4 * max(1.0, abs(left)), (at, left, right)
+    # and the second derivative is finite everywhere in the band (no kink left)
+    xs = jnp.linspace(5 * DEG - w, 5 * DEG + w, 50)
+    assert np.all(np.isfinite(np.asarray(jax.vmap(d2)(xs))))
+    values, smooth_, _ = _smooth_table()
+    assert stack(smooth_, smooth_).interpolation == "smooth"
+    np.testing.assert_allclose(np.stack(smooth_.columns_at(smooth_.row_axis.cell(0.03), smooth_.col_axis.cell(-0.02))),
+                               smooth_(0.03, -0.02), rtol=1e-15)  # fmt: skip

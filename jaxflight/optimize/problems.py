@@ -102,26 +102,27 @@ FULL_THRUST = 2.0e5
 _POWER_SPAN = 12.0  # s: by then the power is within 1e-9 % of 100 from any start
 
 
-def f16_problem(name: str, intervals: int, segments: int, substeps: int):
+def f16_problem(name: str, intervals: int, segments: int, substeps: int, *, tables: str = "cubic"):
     """(problem, data, guess) of a built-in F-16 problem by name, ``"reversal"``, ``"climb"`` or
-    ``"course"``, with the data and guess its docstring pairs it with."""
+    ``"course"``, with the data and guess its docstring pairs it with; ``tables``: the smoothing
+    of the calibrated tables (:meth:`~jaxflight.point_mass.Params.smooth`)."""
     if name == "reversal":
         problem = f16_heading_reversal(intervals, segments, substeps)
-        data = f16_data()
+        data = f16_data(tables=tables)
         return problem, data, f16_reversal_guess(problem, data)
     if name == "climb":
         problem = f16_min_time_climb(intervals, segments, substeps)
-        data = f16_data(params_at=F16_CLIMB_PARAMS_AT)
+        data = f16_data(params_at=F16_CLIMB_PARAMS_AT, tables=tables)
         return problem, data, f16_climb_guess(problem, data)
     if name == "course":
         problem = f16_waypoint_course(intervals, segments, substeps)
-        data = f16_course_data()
+        data = f16_course_data(tables=tables)
         return problem, data, f16_course_guess(problem, data)
     raise ValueError(f"unknown F-16 problem {name!r}: 'reversal', 'climb' or 'course'")
 
 
 def f16_data(altitude: float = 3000.0, airspeed: float = 200.0, *, params=None, params_at=None, wind=None,
-             dtype=jnp.float64) -> dict:  # fmt: skip
+             tables: str = "cubic", dtype=jnp.float64) -> dict:  # fmt: skip
     """The data of an F-16 problem starting in trimmed level flight at ``altitude`` (m) and
     ``airspeed`` (m/s, relative to the air), heading north relative to the air.
 
@@ -130,8 +131,9 @@ def f16_data(altitude: float = 3000.0, airspeed: float = 200.0, *, params=None, 
     so the initial course is the air's heading plus the drift.
 
     ``params``: point-mass params (default the shipped calibration at ``params_at``, an
-    (altitude m, airspeed m/s) pair, default the start condition; the tables interpolated by
-    cubic splines, :meth:`~jaxflight.point_mass.Params.smooth`). Returns a dict: ``params``,
+    (altitude m, airspeed m/s) pair, default the start condition; the tables made smooth by
+    :meth:`~jaxflight.point_mass.Params.smooth` with ``tables``: ``"cubic"``, splines through the
+    nodes, or ``"smooth"``, the bilinear tables with rounded kinks). Returns a dict: ``params``,
     ``initial`` (the trim's state without power, SI), ``initial_command`` (its alpha and bank
     commands, rad, which the problems' commands start from), ``trim`` (the
     :class:`~jaxflight.point_mass.TrimResult`) and ``power`` (the power history at full throttle
@@ -141,7 +143,7 @@ def f16_data(altitude: float = 3000.0, airspeed: float = 200.0, *, params=None, 
 
     if params is None:
         h, v = params_at if params_at is not None else (altitude, airspeed)
-        params = pm.calibrated_params(h, v, dtype=dtype).smooth()
+        params = pm.calibrated_params(h, v, dtype=dtype).smooth(tables)
     trim = pm.trim(params, airspeed, altitude, wind=wind)
     state = trim.state
     if state.phi_rate is None:
@@ -338,16 +340,16 @@ turns keep it near 220 m/s, the limit inactive."""
 
 
 def f16_course_data(waypoints=COURSE_WAYPOINTS, crosswind: float = COURSE_CROSSWIND, altitude: float = 3000.0,
-                    airspeed: float = 200.0, dtype=jnp.float64) -> dict:  # fmt: skip
+                    airspeed: float = 200.0, tables: str = "cubic", dtype=jnp.float64) -> dict:  # fmt: skip
     """The data of :func:`f16_waypoint_course`: :func:`f16_data` at ``altitude`` (m), ``airspeed``
-    (m/s) in a constant wind of ``crosswind`` (m/s) from the west, and ``waypoints`` (n, 3):
-    north (m), east (m), altitude (m) of each."""
+    (m/s) in a constant wind of ``crosswind`` (m/s) from the west (its ``tables``), and
+    ``waypoints`` (n, 3): north (m), east (m), altitude (m) of each."""
     from jaxflight.wind import Wind
 
     points = np.asarray(waypoints, float)
     if points.ndim != 2 or points.shape[1] != 3 or not np.all(np.isfinite(points)):
         raise ValueError(f"waypoints must be finite (north m, east m, altitude m) rows, got shape {points.shape}")
-    data = f16_data(altitude, airspeed, wind=Wind.constant(east=jnp.asarray(crosswind, dtype)), dtype=dtype)
+    data = f16_data(altitude, airspeed, wind=Wind.constant(east=jnp.asarray(crosswind, dtype)), tables=tables, dtype=dtype)
     return data | {"waypoints": jnp.asarray(points, dtype)}
 
 

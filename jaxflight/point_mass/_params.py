@@ -161,13 +161,26 @@ class Params:
         value = concrete(self.tau_phi_rate)
         return value is None or float(value) != 0.0
 
-    def smooth(self) -> "Params":
-        """These params with C_L, C_D, C_C interpolated by natural cubic splines through the same
-        nodes instead of bilinearly: twice continuously differentiable in alpha_eff and beta_eff,
-        for trajectory optimisation (an optimum of piecewise-linear tables sits on a breakpoint,
-        where the derivatives jump and Newton's method does not converge). Between nodes the
-        coefficients differ from the bilinear ones by the tables' curvature."""
-        return self.replace(**{n: getattr(self, n).replace(interpolation="cubic") for n in self.table_names})
+    def smooth(self, interpolation: str = "cubic") -> "Params":
+        """These params with C_L, C_D, C_C (or C_X, C_Y, C_Z) twice continuously differentiable in
+        alpha_eff and beta_eff, for trajectory optimisation (an optimum of piecewise-linear tables
+        sits on a breakpoint, where the derivatives jump and Newton's method does not converge).
+
+        ``interpolation`` (``Table2D``'s):
+
+        * ``"cubic"`` (the default, the F-16 problems' tables): natural cubic splines through the
+          nodes. They depart from the bilinear tables between nodes by the tables' curvature:
+          the calibrated drag polar is convex, the splines run below its chords, and the shipped
+          calibration's level-trim drag is 0.1-14.3 % below the bilinear params' (more than 8 %
+          at 21 of 35 conditions of the grid; ``tests/test_optimize_f16.py``).
+        * ``"smooth"``: the bilinear tables with the kink at every breakpoint rounded over a
+          quarter of the narrower cell beside it, equal to them elsewhere: the calibrated
+          aircraft's drag (level trims within 3.0 % of the bilinear params' at the same 35
+          conditions, 20 of them equal). Its curvature is concentrated at the breakpoints, and BFGS did not
+          converge the F-16 climb on it in 1,500 iterations (``benchmarks/README.md``)."""
+        if interpolation not in ("cubic", "smooth"):
+            raise ValueError(f"Params.smooth: interpolation must be 'cubic' or 'smooth', got {interpolation!r}")
+        return self.replace(**{n: getattr(self, n).replace(interpolation=interpolation) for n in self.table_names})
 
     def coefficients(self) -> Table2D:
         """The three tables as one with a trailing axis of 3 (one lookup): C_L, C_D, C_C, or in the
