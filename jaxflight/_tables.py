@@ -63,8 +63,19 @@ def natural_spline_matrix(knots) -> np.ndarray:
     a[0, 0] = a[-1, -1] = 1.0
     for i in range(1, n - 1):
         a[i, i - 1], a[i, i], a[i, i + 1] = h[i - 1] / 6.0, (h[i - 1] + h[i]) / 3.0, h[i] / 6.0
-        b[i, i - 1], b[i, i], b[i, i + 1] = 1.0 / h[i - 1], -1.0 / h[i - 1] - 1.0 / h[i], 1.0 / h[i]
+    b[1:-1] = slope_changes(x)
     return np.linalg.solve(a, b)
+
+
+def slope_changes(knots) -> np.ndarray:
+    """D (n - 2, n): ``D @ y`` is the change of slope s_k - s_{k-1} of the piecewise-linear
+    interpolant of values ``y`` at each interior knot."""
+    x = np.asarray(knots, float)
+    n, h = x.size, np.diff(x)
+    d = np.zeros((max(n - 2, 0), n))
+    for k in range(1, n - 1):
+        d[k - 1, k - 1], d[k - 1, k], d[k - 1, k + 1] = 1.0 / h[k - 1], -1.0 / h[k - 1] - 1.0 / h[k], 1.0 / h[k]
+    return d
 
 
 def spline_weights(knots, K, x):
@@ -195,14 +206,9 @@ class Axis:
         base[1, 0], base[1, 1] = -1.0 / h[0], 1.0 / h[0]  # y_0 + (x - x_0) (y_1 - y_0) / h_0
         weights = jnp.asarray(base[0], dtype) + (x - bp[0]) * jnp.asarray(base[1], dtype)
         if n > 2:
-            # the slope changes s_k - s_{k-1} at the interior breakpoints, as rows over the values
-            change = np.zeros((n - 2, n))
-            for k in range(1, n - 1):
-                change[k - 1, k - 1] += 1.0 / h[k - 1]
-                change[k - 1, k] += -1.0 / h[k - 1] - 1.0 / h[k]
-                change[k - 1, k + 1] += 1.0 / h[k]
             width = SMOOTH_WIDTH * np.minimum(h[:-1], h[1:])
-            weights = weights + _rounded_ramp(x - jnp.asarray(bp[1:-1], dtype), jnp.asarray(width, dtype)) @ jnp.asarray(change, dtype)
+            ramps = _rounded_ramp(x - jnp.asarray(bp[1:-1], dtype), jnp.asarray(width, dtype))
+            weights = weights + ramps @ jnp.asarray(slope_changes(bp), dtype)
         return weights
 
     def spline_weights(self, c: Cell) -> jnp.ndarray:
