@@ -40,7 +40,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxflight.frames import Euler321, body_euler_angles, path_angles
+from jaxflight.frames import Euler321, WindToBody, body_euler_angles, path_angles
 
 LIFT_SLOPE = 3.6
 """1/rad: the rigid-body F-16's dC_L/dalpha at zero surface deflections from -2 to 15 deg of
@@ -184,6 +184,12 @@ class RigidBodyFlight:
         rigid_body_attitude: (n, 3) the rigid body's Euler angles phi, theta, psi (rad).
         point_mass_attitude: (n, 3) the body attitude of the optimal path, phi, theta, psi (rad),
             from its course, flight-path angle, bank, alpha and beta.
+        drag: (n,) the rigid body's aerodynamic drag (N): its aerodynamic force (thrust excluded)
+            along -x of the air-relative wind axes.
+        point_mass_drag: (n,) the point-mass model's drag (N) where the rigid body flew: the
+            problem's params (``data["params"]``, a schedule read at each state) at the rigid
+            body's air data, altitude and engine power at each time. Beside ``drag`` it says where
+            the model the optimum trusted has too little or too much drag.
     """
 
     time: np.ndarray
@@ -205,6 +211,21 @@ class RigidBodyFlight:
     leg_end_names: tuple[str, ...] = ()
     leg_end_point_mass: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))
     leg_end_rigid_body: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))
+    drag: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    point_mass_drag: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def drag_error(self) -> dict:
+        """The point mass's drag less the rigid body's along the flight (:attr:`point_mass_drag`,
+        :attr:`drag`): ``mean_n`` (N), ``mean_relative`` (of the rigid body's mean drag), and the
+        smallest and largest relative difference at one time (``min_relative``,
+        ``max_relative``); empty where the flight has no drag recorded."""
+        if self.drag.size == 0:
+            return {}
+        diff = self.point_mass_drag - self.drag
+        relative = diff / np.maximum(np.abs(self.drag), 1e-9)
+        return {"mean_n": float(np.mean(diff)), "mean_relative": float(np.mean(diff) / np.mean(self.drag)),
+                "min_relative": float(np.min(relative)), "max_relative": float(np.max(relative))}  # fmt: skip
 
     def tracks(self) -> list:
         """Both flights as :class:`jaxflight.tacview.Track` s (rigid body blue, point mass red), for
@@ -245,6 +266,11 @@ class RigidBodyFlight:
             worst = lambda a: ", ".join(f"{v:.3g}" for v in np.max(a, axis=1))  # noqa: E731
             rows.append(f"leg ends, largest row (<= 0 holds) per leg (point mass / rigid body): "
                         f"{worst(self.leg_end_point_mass)} / {worst(self.leg_end_rigid_body)}")  # fmt: skip
+        if self.drag.size:
+            e = self.drag_error
+            rows.append(f"point-mass drag where the rigid body flew, less the rigid body's: mean {e['mean_n'] / 1e3:+.2f} kN "
+                        f"({100 * e['mean_relative']:+.1f} % of its mean drag), {100 * e['min_relative']:+.0f} to "
+                        f"{100 * e['max_relative']:+.0f} % at one time")  # fmt: skip
         return "\n".join(rows)
 
 
@@ -362,6 +388,7 @@ def fly_rigid_body(problem, solution, data: dict, *, f16_params=None, gains=None
         aircraft, commands
     )
     surfaces = np.array([np.max(np.abs(np.asarray(getattr(aircraft, k)))) for k in ("elevator", "aileron", "rudder")])
+    drag, pm_drag = (np.asarray(a) for a in _drags(data["params"], wind, path, aircraft, outputs, time))
     return RigidBodyFlight(
         time=time, rigid_body=rb, path_time=sigma, point_mass=pm, horizontal_distance=horizontal, vertical_distance=vertical,
         lag=0.0 if guidance is None else float(time[-1] - solution.horizon), guided=guidance is not None, terminal_names=tuple(problem.terminal_names),
@@ -369,5 +396,22 @@ def fly_rigid_body(problem, solution, data: dict, *, f16_params=None, gains=None
         peak_load_factor=float(np.max(np.asarray(outputs.load_factor))), peak_surfaces=surfaces,
         status="behind_the_path" if code is None else Status(code).name.lower(), rigid_body_attitude=rb_attitude,
         point_mass_attitude=pm_attitude, leg_end_names=tuple(problem.leg_end_names), leg_end_point_mass=leg_pm,
-        leg_end_rigid_body=leg_rb,
+        leg_end_rigid_body=leg_rb, drag=drag, point_mass_drag=pm_drag,
     )  # fmt: skip
+
+
+@jax.jit
+def _drags(params, wind, path, aircraft, outputs, time):
+    """(rigid body's drag, point mass's drag at the rigid body's air data) (N) at every saved time
+    (see :class:`RigidBodyFlight`)."""
+    from jaxflight import point_mass as pm
+
+    rb = -WindToBody.of(outputs.alpha, outputs.beta).body_to_wind(*jnp.moveaxis(outputs.force_body, -1, 0))[0]
+
+    def one(p, power, t):
+        zero = jnp.zeros_like(p.V)
+        state = pm.State(V=p.V, gamma=p.gamma, psi=p.psi, x=p.x, y=p.y, h=p.h, alpha=p.alpha, beta=p.beta, phi=p.phi,
+                         power=power, phi_rate=None if params.tau_phi_rate is None else zero)  # fmt: skip
+        return pm.loads(params, state, p.alpha, wind, t).drag
+
+    return rb, jax.vmap(one)(path, aircraft.power, jnp.asarray(time, path.V.dtype))

@@ -327,6 +327,8 @@ def write_rigid_body(out: Path, flight, waypoints: dict | None = None) -> list[s
         "peak_surfaces_deg": dict(zip(("elevator", "aileron", "rudder"), np.degrees(flight.peak_surfaces).tolist())),
         "terminal": {n: {"point_mass": float(a), "rigid_body": float(b)}
                      for n, a, b in zip(flight.terminal_names, flight.terminal_point_mass, flight.terminal_rigid_body)},
+        # the point mass's drag (N) at the rigid body's air data less the rigid body's, along the flight
+        "drag_error": flight.drag_error,
     }  # fmt: skip
     if waypoints is not None:
         record["waypoints"] = {who: {"closest_horizontal_m": [float(v) for v in miss], "altitude_error_m": [float(v) for v in dh]}
