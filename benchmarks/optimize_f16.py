@@ -17,6 +17,7 @@ Run:
         # also each problem at 10,000 RK4 steps, from its optimum (about 20 minutes)
     python benchmarks/optimize_f16.py --climb 200x10 --tables smooth --json benchmarks/results/optimize_f16_smooth_tables.json    # the rounded-kink tables
     python benchmarks/optimize_f16.py --only reversal --reversal 500x20    # 10,000 RK4 steps, cold
+    python benchmarks/optimize_f16.py --only climb --climb 200x10 --schedule    # the calibration along the climb
 """
 
 from __future__ import annotations
@@ -41,11 +42,12 @@ def _size(text: str) -> tuple[int, int]:
     return intervals, substeps
 
 
-def run(name: str, intervals: int, substeps: int, segments: int | None = None, warm=None, tables: str = "cubic") -> dict:
+def run(name: str, intervals: int, substeps: int, segments: int | None = None, warm=None, tables: str = "cubic",
+        schedule: bool = False) -> dict:  # fmt: skip
     """Solve (from the built-in guess, or from the solution ``warm`` of a coarser transcription,
     with mu_init 1e-3 as ``jaxflight optimize --warm-from`` does) and fly the optimum."""
     segments = segments or intervals // 5
-    problem, data, guess = problems.f16_problem(name, intervals, segments, substeps, tables=tables)
+    problem, data, guess = problems.f16_problem(name, intervals, segments, substeps, tables=tables, schedule=schedule)
     options = optimize.Options(hessian="bfgs", max_iter=1500)
     if warm is not None:
         guess, options = optimize.guess_from(problem, warm), options._replace(mu_init=1e-3)
@@ -68,6 +70,7 @@ def run(name: str, intervals: int, substeps: int, segments: int | None = None, w
             "status": flight.status, "lag_s": flight.lag, "max_horizontal_distance_m": flight.max_horizontal_distance,
             "max_vertical_distance_m": flight.max_vertical_distance, "peak_load_factor_g": flight.peak_load_factor,
             "peak_surfaces_deg": np.degrees(flight.peak_surfaces).tolist(), "first_call_s": seconds,
+            "drag_error": flight.drag_error,
             "terminal": {n: [float(a), float(b)] for n, a, b in zip(flight.terminal_names, flight.terminal_point_mass,
                                                                     flight.terminal_rigid_body)},
         } for label, (flight, seconds) in flights.items()},
@@ -89,19 +92,22 @@ def main(argv=None) -> dict:
                     help="also re-solve each problem with at least STEPS RK4 steps (more per interval), from its optimum")  # fmt: skip
     ap.add_argument("--tables", choices=("cubic", "smooth"), default="cubic",
                     help="how the calibrated tables are made smooth (Params.smooth; default cubic, the problems')")  # fmt: skip
+    ap.add_argument("--schedule", action="store_true",
+                    help="fly the calibration scheduled by altitude and airspeed along the flight (f16_data(schedule=True))")  # fmt: skip
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
     result = {"benchmark": "optimize_f16", "date": time.strftime("%Y-%m-%d"), "machine": _machine(),
-              "cpu_count": jax.device_count(), "jax": jax.__version__, "hessian": "bfgs", "tables": args.tables}  # fmt: skip
+              "cpu_count": jax.device_count(), "jax": jax.__version__, "hessian": "bfgs", "tables": args.tables,
+              "schedule": args.schedule}  # fmt: skip
     for name, (intervals, substeps) in (("reversal", args.reversal), ("climb", args.climb)):
         if args.only not in (None, name):
             continue
-        result[name], setup, coarse = run(name, intervals, substeps, tables=args.tables)
+        result[name], setup, coarse = run(name, intervals, substeps, tables=args.tables, schedule=args.schedule)
         if name == "reversal":
             reversal = setup
         if args.refine:
             fine = -(-args.refine // intervals)
-            result[f"{name}_refined"], _, _ = run(name, intervals, fine, warm=coarse, tables=args.tables)
+            result[f"{name}_refined"], _, _ = run(name, intervals, fine, warm=coarse, tables=args.tables, schedule=args.schedule)
     if args.only is None:
         result["reversal_derivatives"] = derivative_cost(*reversal)
         print_derivatives(result["reversal_derivatives"], "the reversal's segments")

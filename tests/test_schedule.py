@@ -66,6 +66,28 @@ def test_between_nodes_as_calibrated_params(schedule, h, v):
         np.testing.assert_allclose(got[n], want[n], rtol=1e-13, atol=1e-15, err_msg=n)
 
 
+@pytest.mark.parametrize("interpolation", ["cubic", "smooth"])
+def test_a_smoothed_schedule_is_the_smoothed_params_of_the_condition(schedule, interpolation):
+    """``ScheduledParams.smooth``: at a condition between nodes, off the tables' breakpoints, the
+    vector field is that of ``calibrated_params(h, v).smooth(...)`` (the NumPy interpolation of the
+    nodes, then the same smoothing); the smoothing is linear in the values, so mixing smoothed
+    nodes and smoothing the mixed tables agree. The splines differ from the bilinear schedule
+    there (the rounded kinks may not: off their bands they are the bilinear tables)."""
+    state, command = _air_state(schedule)
+    h, v = float(state.h), float(state.V)
+    assert h not in schedule.altitude.breakpoints
+    smooth = schedule.smooth(interpolation)
+    got, _ = pm.vector_field(smooth, state, command)
+    want, _ = pm.vector_field(pm.calibrated_params(h, v).smooth(interpolation), state, command)
+    bilinear, _ = pm.vector_field(schedule, state, command)
+    for name in ("V", "gamma", "psi", "alpha", "beta", "phi", "phi_rate"):
+        np.testing.assert_allclose(float(getattr(got, name)), float(getattr(want, name)), rtol=1e-11, atol=1e-13, err_msg=name)
+    if interpolation == "cubic":
+        assert abs(float(got.V) - float(bilinear.V)) > 1e-6  # the splines changed the drag here
+    with pytest.raises(ValueError, match="interpolation must be"):
+        schedule.smooth("quadratic")
+
+
 def test_clamped_outside(schedule):
     """Outside the grid the edge's values (never extrapolated), and ``inside`` says so."""
     np.testing.assert_array_equal(_fields(schedule.at(12000.0, 300.0))["cd"], _fields(schedule.at(9000.0, 250.0))["cd"])

@@ -102,27 +102,29 @@ FULL_THRUST = 2.0e5
 _POWER_SPAN = 12.0  # s: by then the power is within 1e-9 % of 100 from any start
 
 
-def f16_problem(name: str, intervals: int, segments: int, substeps: int, *, tables: str = "cubic"):
+def f16_problem(name: str, intervals: int, segments: int, substeps: int, *, tables: str = "cubic", schedule: bool = False):
     """(problem, data, guess) of a built-in F-16 problem by name, ``"reversal"``, ``"climb"`` or
     ``"course"``, with the data and guess its docstring pairs it with; ``tables``: the smoothing
-    of the calibrated tables (:meth:`~jaxflight.point_mass.Params.smooth`)."""
+    of the calibrated tables (:meth:`~jaxflight.point_mass.Params.smooth`); ``schedule``: the
+    calibration scheduled by altitude and airspeed along the flight (:func:`f16_data`) in place
+    of one condition's params."""
     if name == "reversal":
         problem = f16_heading_reversal(intervals, segments, substeps)
-        data = f16_data(tables=tables)
+        data = f16_data(tables=tables, schedule=schedule)
         return problem, data, f16_reversal_guess(problem, data)
     if name == "climb":
         problem = f16_min_time_climb(intervals, segments, substeps)
-        data = f16_data(params_at=F16_CLIMB_PARAMS_AT, tables=tables)
+        data = f16_data(params_at=F16_CLIMB_PARAMS_AT, tables=tables, schedule=schedule)
         return problem, data, f16_climb_guess(problem, data)
     if name == "course":
         problem = f16_waypoint_course(intervals, segments, substeps)
-        data = f16_course_data(tables=tables)
+        data = f16_course_data(tables=tables, schedule=schedule)
         return problem, data, f16_course_guess(problem, data)
     raise ValueError(f"unknown F-16 problem {name!r}: 'reversal', 'climb' or 'course'")
 
 
 def f16_data(altitude: float = 3000.0, airspeed: float = 200.0, *, params=None, params_at=None, wind=None,
-             tables: str = "cubic", dtype=jnp.float64) -> dict:  # fmt: skip
+             tables: str = "cubic", schedule: bool = False, dtype=jnp.float64) -> dict:  # fmt: skip
     """The data of an F-16 problem starting in trimmed level flight at ``altitude`` (m) and
     ``airspeed`` (m/s, relative to the air), heading north relative to the air.
 
@@ -133,7 +135,11 @@ def f16_data(altitude: float = 3000.0, airspeed: float = 200.0, *, params=None, 
     ``params``: point-mass params (default the shipped calibration at ``params_at``, an
     (altitude m, airspeed m/s) pair, default the start condition; the tables made smooth by
     :meth:`~jaxflight.point_mass.Params.smooth` with ``tables``: ``"cubic"``, splines through the
-    nodes, or ``"smooth"``, the bilinear tables with rounded kinks). Returns a dict: ``params``,
+    nodes, or ``"smooth"``, the bilinear tables with rounded kinks). With ``schedule`` (and no
+    ``params``), the shipped calibration scheduled by altitude and airspeed instead
+    (:func:`~jaxflight.point_mass.calibrated_schedule`, its tables made smooth alike), bilinear
+    between the grid's nodes at every RK4 stage and the nearest edge's values outside the grid
+    (1-9 km, 150-250 m/s; ``params_at`` is then not used). Returns a dict: ``params``,
     ``initial`` (the trim's state without power, SI), ``initial_command`` (its alpha and bank
     commands, rad, which the problems' commands start from), ``trim`` (the
     :class:`~jaxflight.point_mass.TrimResult`) and ``power`` (the power history at full throttle
@@ -141,7 +147,9 @@ def f16_data(altitude: float = 3000.0, airspeed: float = 200.0, *, params=None, 
     from jaxflight import engine
     from jaxflight import point_mass as pm
 
-    if params is None:
+    if params is None and schedule:
+        params = pm.calibrated_schedule(dtype=dtype).smooth(tables)
+    elif params is None:
         h, v = params_at if params_at is not None else (altitude, airspeed)
         params = pm.calibrated_params(h, v, dtype=dtype).smooth(tables)
     trim = pm.trim(params, airspeed, altitude, wind=wind)
@@ -280,7 +288,8 @@ def f16_reversal_guess(problem: Problem, data: dict, horizon: float = 15.0):
 
 F16_CLIMB_PARAMS_AT = (6000.0, 225.0)
 """(altitude m, airspeed m/s) at which the climb's point-mass params are taken from the shipped
-calibration (interpolated): the middle of the climb. The params do not follow the flight."""
+calibration (interpolated): the middle of the climb. These params do not follow the flight;
+``f16_problem("climb", ..., schedule=True)`` flies the calibration scheduled along it."""
 
 
 def f16_min_time_climb(intervals: int = 500, segments: int = 100, substeps: int = 20, *, final_altitude: float = 9000.0,
@@ -340,16 +349,17 @@ turns keep it near 220 m/s, the limit inactive."""
 
 
 def f16_course_data(waypoints=COURSE_WAYPOINTS, crosswind: float = COURSE_CROSSWIND, altitude: float = 3000.0,
-                    airspeed: float = 200.0, tables: str = "cubic", dtype=jnp.float64) -> dict:  # fmt: skip
+                    airspeed: float = 200.0, tables: str = "cubic", schedule: bool = False, dtype=jnp.float64) -> dict:  # fmt: skip
     """The data of :func:`f16_waypoint_course`: :func:`f16_data` at ``altitude`` (m), ``airspeed``
-    (m/s) in a constant wind of ``crosswind`` (m/s) from the west (its ``tables``), and
+    (m/s) in a constant wind of ``crosswind`` (m/s) from the west (its ``tables`` and ``schedule``), and
     ``waypoints`` (n, 3): north (m), east (m), altitude (m) of each."""
     from jaxflight.wind import Wind
 
     points = np.asarray(waypoints, float)
     if points.ndim != 2 or points.shape[1] != 3 or not np.all(np.isfinite(points)):
         raise ValueError(f"waypoints must be finite (north m, east m, altitude m) rows, got shape {points.shape}")
-    data = f16_data(altitude, airspeed, wind=Wind.constant(east=jnp.asarray(crosswind, dtype)), tables=tables, dtype=dtype)
+    data = f16_data(altitude, airspeed, wind=Wind.constant(east=jnp.asarray(crosswind, dtype)), tables=tables,
+                    schedule=schedule, dtype=dtype)  # fmt: skip
     return data | {"waypoints": jnp.asarray(points, dtype)}
 
 

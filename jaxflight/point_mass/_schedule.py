@@ -122,6 +122,13 @@ class ScheduledParams:
         c = lerp(c[0], c[1], fa)  # alpha_eff
         return c[0], c[1], c[2]
 
+    def smooth(self, interpolation: str = "cubic") -> "ScheduledParams":
+        """This schedule with every node's tables made smooth in alpha_eff and beta_eff as
+        :meth:`Params.smooth` makes them (``"cubic"`` or ``"smooth"``); altitude and airspeed stay
+        bilinear between the nodes. The values are unchanged, so the nodes' tables are those of
+        ``calibrated_params(h, v).smooth(interpolation)``."""
+        return self.replace(base=self.base.smooth(interpolation))
+
     def inside(self, altitude, airspeed) -> jnp.ndarray:
         """Whether ``altitude`` (m) and ``airspeed`` (m/s) lie on the grid (its edges included, give or
         take :data:`SCHEDULE_TOLERANCE` of each span)."""
