@@ -179,6 +179,68 @@ def test_the_problems_smoothed_params_trim_as_the_calibrated_tables_do():
     assert problems.f16_data()["params"].cd.interpolation == "cubic"
 
 
+def test_the_climb_on_the_schedule_flies_the_params_of_each_condition():
+    """``f16_problem("climb", ..., schedule=True)``: the calibration scheduled along the flight.
+    Its dynamics at a state of the climb (6,800 m, 280 m/s relative to the air: past the grid's
+    250 m/s, so the 250 m/s edge) are those of the fixed params of that condition (NumPy
+    interpolation, ``calibrated_params``), smoothed alike; with the fixed params of the climb's
+    middle (6,000 m, 225 m/s) they are not."""
+    import jax.numpy as jnp
+
+    from jaxflight import point_mass as pm
+    from jaxflight.optimize import problems
+
+    problem, data, _ = problems.f16_problem("climb", 20, 4, 10, schedule=True)
+    assert isinstance(data["params"], pm.ScheduledParams) and data["params"].base.cd.interpolation == "cubic"
+    x = np.asarray(data["initial"]).copy()
+    x[[0, 1, 5, 6]] = [280.0, 0.3, 6800.0, np.radians(2.5)]
+    x, u, t = jnp.asarray(x), jnp.asarray([np.radians(3.0), 0.1]), jnp.asarray(4.0)
+    got = np.asarray(problem.dynamics(x, u, t, data))
+    fixed = dict(data, params=pm.calibrated_params(6800.0, 250.0).smooth())
+    np.testing.assert_allclose(got, np.asarray(problem.dynamics(x, u, t, fixed)), rtol=1e-11, atol=1e-12)
+    middle = dict(data, params=pm.calibrated_params(*problems.F16_CLIMB_PARAMS_AT).smooth())
+    assert abs(got[0] - float(problem.dynamics(x, u, t, middle)[0])) > 1e-3  # dV/dt: another drag
+    # the start is trimmed on the schedule's 3,000 m, 200 m/s node
+    rates = np.asarray(problem.dynamics(data["initial"], data["initial_command"], jnp.asarray(0.0), data))
+    np.testing.assert_allclose(rates[[0, 1, 2, 6, 7, 8]], 0.0, atol=1e-7)
+
+
+@pytest.mark.slow
+def test_the_flight_records_both_models_drag_where_the_rigid_body_flew():
+    """``RigidBodyFlight.drag`` / ``point_mass_drag`` on 1 s of trimmed level flight (a
+    "solution" that holds the point mass's trim, flown on its commands alone). References computed
+    here: level and steady, the rigid body's drag is its thrust times cos(alpha) (the forces along
+    the velocity balance; its trim has no sideslip); the point mass's is q S C_D(alpha_eff, 0) of
+    its tables at the rigid body's alpha, with q from the 1976 atmosphere."""
+    import types
+
+    import jax.numpy as jnp
+
+    from jaxflight import atmosphere, f16
+    from jaxflight import optimize
+    from jaxflight.optimize import problems
+
+    problem = problems.f16_heading_reversal(10, 2, 10)
+    data = problems.f16_data()
+    x0, u0 = np.asarray(data["initial"]), np.asarray(data["initial_command"])
+    t = np.linspace(0.0, 1.0, 11)
+    hold = types.SimpleNamespace(time=t, states=np.tile(x0, (11, 1)), controls=np.tile(u0, (11, 1)), horizon=1.0,
+                                 leg_durations=None)  # fmt: skip
+    flight = optimize.fly_rigid_body(problem, hold, data, guidance=None)
+    trim = f16.trim(f16.default_params(), V0, 3000.0)
+    alpha = float(np.arctan2(trim.state.w, trim.state.u))
+    thrust = float(f16.outputs(f16.default_params(), trim.state, trim.controls).thrust)
+    assert flight.drag.shape == flight.point_mass_drag.shape == flight.time.shape
+    assert flight.drag[0] == pytest.approx(thrust * np.cos(alpha), rel=1e-6)
+    p = data["params"]
+    rho = float(atmosphere.evaluate(p.atmosphere, jnp.asarray(3000.0)).density)
+    q_s_cd = 0.5 * rho * V0**2 * float(p.wing_area) * float(p.cd(jnp.asarray(alpha), jnp.asarray(0.0)))
+    assert flight.point_mass_drag[0] == pytest.approx(q_s_cd, rel=1e-6)
+    e = flight.drag_error
+    assert e["mean_n"] == pytest.approx(np.mean(flight.point_mass_drag - flight.drag)) and e["min_relative"] <= e["max_relative"]
+    assert "point-mass drag where the rigid body flew" in flight.summary()
+
+
 @pytest.mark.slow
 def test_a_problem_file_solves_from_the_command_line(tmp_path):
     """End to end on a few iterations: the solve starts where the file says, stops at the iteration
@@ -346,6 +408,33 @@ def test_waypoint_misses_follow_the_waypoints_in_order():
     miss, dh = problems.waypoint_misses(data, north, east, h)
     np.testing.assert_allclose(miss, [3.0, 3.0])
     np.testing.assert_allclose(dh, [150.0, 451.0])
+
+
+@pytest.mark.slow
+def test_the_course_runs_from_the_command_line(tmp_path):
+    """``jaxflight optimize f16-course`` end to end on a few iterations (a converged course takes
+    300-odd exact-Hessian iterations, minutes): the status and exit code say the limit, and the
+    solution, the rigid body's flight, its waypoint passes (both flights, one per waypoint), the
+    drag comparison, the report and the figures are written."""
+    from jaxflight import cli
+    from jaxflight.optimize import problems
+
+    out = tmp_path / "course"
+    code = cli.main(["optimize", "f16-course", "--out", str(out), "--intervals", "30", "--segments", "6", "--substeps", "10",
+                     "--max-iter", "3", "--quiet"])  # fmt: skip
+    record = json.loads((out / "solution.json").read_text())
+    assert code == 1 and record["status"] == "iteration_limit" and record["iterations"] == 3
+    with np.load(out / "solution.npz") as f:
+        states, legs = f["states"], record["leg_durations_s"]
+    # 31 nodes, three legs; after 3 iterations the equalities (the start among them) do not hold yet
+    assert states.shape[0] == 31 and np.all(np.isfinite(states)) and len(legs) == 3 and min(legs) > 0
+    flight = json.loads((out / "rigid_body.json").read_text())
+    for who in ("point_mass", "rigid_body"):
+        assert len(flight["waypoints"][who]["closest_horizontal_m"]) == len(problems.COURSE_WAYPOINTS)
+    assert "drag_error" in flight and np.isfinite(flight["drag_error"]["mean_n"])
+    report = (out / "report.md").read_text()
+    assert "waypoint" in report and "iteration limit" in report.replace("_", " ")
+    assert (out / "rigid_body.png").stat().st_size > 10_000 and (out / "trajectory.acmi").exists()
 
 
 def test_the_course_refuses_legs_that_do_not_share_its_segments(tmp_path):
