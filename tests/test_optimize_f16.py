@@ -203,6 +203,8 @@ def test_the_climb_on_the_schedule_flies_the_params_of_each_condition():
     # the start is trimmed on the schedule's 3,000 m, 200 m/s node
     rates = np.asarray(problem.dynamics(data["initial"], data["initial_command"], jnp.asarray(0.0), data))
     np.testing.assert_allclose(rates[[0, 1, 2, 6, 7, 8]], 0.0, atol=1e-7)
+    with pytest.raises(ValueError, match="without params or params_at"):
+        problems.f16_data(params_at=problems.F16_CLIMB_PARAMS_AT, schedule=True)
 
 
 @pytest.mark.slow

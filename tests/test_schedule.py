@@ -77,6 +77,7 @@ def test_a_smoothed_schedule_is_the_smoothed_params_of_the_condition(schedule, i
     h, v = float(state.h), float(state.V)
     assert h not in schedule.altitude.breakpoints
     smooth = schedule.smooth(interpolation)
+    assert all(getattr(smooth.base, n).interpolation == interpolation for n in smooth.base.table_names)
     got, _ = pm.vector_field(smooth, state, command)
     want, _ = pm.vector_field(pm.calibrated_params(h, v).smooth(interpolation), state, command)
     bilinear, _ = pm.vector_field(schedule, state, command)

@@ -98,6 +98,18 @@ def test_trim_in_wind_is_relative_to_the_air(params):
     np.testing.assert_allclose(np.asarray(out.ground_velocity)[:2], [200.0 - 15.0, 20.0], rtol=1e-12)
 
 
+def test_a_level_trims_drag_balances_its_thrust(params):
+    """``Outputs.drag``, the aerodynamic force along -x of the air-relative wind axes: in steady
+    level flight the forces along the velocity balance, D = T cos(alpha) cos(beta) (thrust along
+    body x), in calm air and, relative to the air, in a constant wind."""
+    for wind in (None, Wind.constant(north=-15.0, east=20.0, down=0.0)):
+        trim = f16.trim(params, 200.0, 3000.0, wind=wind)
+        out = f16.outputs(params, trim.state, trim.controls, wind)
+        want = float(out.thrust) * np.cos(float(out.alpha)) * np.cos(float(out.beta))
+        assert float(out.drag) == pytest.approx(want, rel=1e-8)
+        assert 5e3 < float(out.drag) < 5e4  # an F-16's drag at 200 m/s, not a lift or side force
+
+
 def test_unflyable_condition_reports_control_limit(params):
     result = f16.trim(params, 120.0, 15000.0)  # would need throttle ~1.9
     assert int(result.status) == Status.CONTROL_LIMIT

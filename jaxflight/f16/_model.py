@@ -28,7 +28,7 @@ from jaxflight._pytree import pytree_dataclass
 from jaxflight._tables import Table1D
 from jaxflight.air import AirData, air_data as _air_data, wind_at
 from jaxflight.flight_path import FlightPath
-from jaxflight.frames import Euler321, path_angles
+from jaxflight.frames import Euler321, WindToBody, path_angles
 from jaxflight._validate import concrete
 from jaxflight.integrate import RK4_REAL_LIMIT, model_step
 from jaxflight.f16._params import (
@@ -116,6 +116,8 @@ class Outputs:
             ``sensor_offset`` ahead of the cg: nz = 0 in level flight,
             positive pulling up.
         surfaces: (3,) elevator, aileron, rudder deflections in effect (rad).
+        drag: the aerodynamic force (thrust excluded) along -x of the air-relative wind axes
+            (N): the drag, the point-mass model's ``Outputs.D``, the same quantity.
     """
 
     airspeed: jnp.ndarray
@@ -135,6 +137,7 @@ class Outputs:
     nz_sensor: jnp.ndarray
     ny_sensor: jnp.ndarray
     surfaces: jnp.ndarray
+    drag: jnp.ndarray
 
 
 @pytree_dataclass
@@ -426,6 +429,7 @@ def outputs(params: F16Params, state: State, controls: Controls, wind: Wind | No
         speed=path.speed, gamma=path.gamma, track=path.psi, ground_velocity=jnp.stack([vn, ve, vd]), thrust=aux.thrust,
         force_body=jnp.stack(force), moment_body=jnp.stack(aux.moment), load_factor=-normal / (m * g),
         body_load_factor=-force[2] / (m * g), nz_sensor=-az / g - 1.0, ny_sensor=ay / g, surfaces=jnp.stack(aux.surfaces),
+        drag=-WindToBody.of(air.alpha, air.beta).body_to_wind(*force)[0],
     )  # fmt: skip
 
 

@@ -40,7 +40,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxflight.frames import Euler321, WindToBody, body_euler_angles, path_angles
+from jaxflight.frames import Euler321, body_euler_angles, path_angles
 
 LIFT_SLOPE = 3.6
 """1/rad: the rigid-body F-16's dC_L/dalpha at zero surface deflections from -2 to 15 deg of
@@ -388,7 +388,7 @@ def fly_rigid_body(problem, solution, data: dict, *, f16_params=None, gains=None
         aircraft, commands
     )
     surfaces = np.array([np.max(np.abs(np.asarray(getattr(aircraft, k)))) for k in ("elevator", "aileron", "rudder")])
-    drag, pm_drag = (np.asarray(a) for a in _drags(data["params"], wind, path, aircraft, outputs, time))
+    pm_drag = np.asarray(_point_mass_drag(data["params"], wind, path, aircraft.power, time))
     return RigidBodyFlight(
         time=time, rigid_body=rb, path_time=sigma, point_mass=pm, horizontal_distance=horizontal, vertical_distance=vertical,
         lag=0.0 if guidance is None else float(time[-1] - solution.horizon), guided=guidance is not None, terminal_names=tuple(problem.terminal_names),
@@ -396,22 +396,19 @@ def fly_rigid_body(problem, solution, data: dict, *, f16_params=None, gains=None
         peak_load_factor=float(np.max(np.asarray(outputs.load_factor))), peak_surfaces=surfaces,
         status="behind_the_path" if code is None else Status(code).name.lower(), rigid_body_attitude=rb_attitude,
         point_mass_attitude=pm_attitude, leg_end_names=tuple(problem.leg_end_names), leg_end_point_mass=leg_pm,
-        leg_end_rigid_body=leg_rb, drag=drag, point_mass_drag=pm_drag,
+        leg_end_rigid_body=leg_rb, drag=np.asarray(outputs.drag), point_mass_drag=pm_drag,
     )  # fmt: skip
 
 
 @jax.jit
-def _drags(params, wind, path, aircraft, outputs, time):
-    """(rigid body's drag, point mass's drag at the rigid body's air data) (N) at every saved time
-    (see :class:`RigidBodyFlight`)."""
+def _point_mass_drag(params, wind, path, power, time):
+    """The point mass's drag (N) with ``params`` at each saved state of a flight (its
+    :class:`~jaxflight.FlightPath` ``path``, engine ``power``, ``time``; see :class:`RigidBodyFlight`)."""
     from jaxflight import point_mass as pm
 
-    rb = -WindToBody.of(outputs.alpha, outputs.beta).body_to_wind(*jnp.moveaxis(outputs.force_body, -1, 0))[0]
-
     def one(p, power, t):
-        zero = jnp.zeros_like(p.V)
         state = pm.State(V=p.V, gamma=p.gamma, psi=p.psi, x=p.x, y=p.y, h=p.h, alpha=p.alpha, beta=p.beta, phi=p.phi,
-                         power=power, phi_rate=None if params.tau_phi_rate is None else zero)  # fmt: skip
+                         power=power, phi_rate=None if params.tau_phi_rate is None else jnp.zeros_like(p.V))  # fmt: skip
         return pm.loads(params, state, p.alpha, wind, t).drag
 
-    return rb, jax.vmap(one)(path, aircraft.power, jnp.asarray(time, path.V.dtype))
+    return jax.vmap(one)(path, power, jnp.asarray(time, path.V.dtype))

@@ -114,7 +114,7 @@ def f16_problem(name: str, intervals: int, segments: int, substeps: int, *, tabl
         return problem, data, f16_reversal_guess(problem, data)
     if name == "climb":
         problem = f16_min_time_climb(intervals, segments, substeps)
-        data = f16_data(params_at=F16_CLIMB_PARAMS_AT, tables=tables, schedule=schedule)
+        data = f16_data(params_at=None if schedule else F16_CLIMB_PARAMS_AT, tables=tables, schedule=schedule)
         return problem, data, f16_climb_guess(problem, data)
     if name == "course":
         problem = f16_waypoint_course(intervals, segments, substeps)
@@ -139,7 +139,7 @@ def f16_data(altitude: float = 3000.0, airspeed: float = 200.0, *, params=None, 
     ``params``), the shipped calibration scheduled by altitude and airspeed instead
     (:func:`~jaxflight.point_mass.calibrated_schedule`, its tables made smooth alike), bilinear
     between the grid's nodes at every RK4 stage and the nearest edge's values outside the grid
-    (1-9 km, 150-250 m/s; ``params_at`` is then not used). Returns a dict: ``params``,
+    (1-9 km, 150-250 m/s); ``params`` or ``params_at`` beside it is a ``ValueError``. Returns a dict: ``params``,
     ``initial`` (the trim's state without power, SI), ``initial_command`` (its alpha and bank
     commands, rad, which the problems' commands start from), ``trim`` (the
     :class:`~jaxflight.point_mass.TrimResult`) and ``power`` (the power history at full throttle
@@ -147,7 +147,10 @@ def f16_data(altitude: float = 3000.0, airspeed: float = 200.0, *, params=None, 
     from jaxflight import engine
     from jaxflight import point_mass as pm
 
-    if params is None and schedule:
+    if schedule and (params is not None or params_at is not None):
+        raise ValueError("f16_data: schedule=True flies the calibration scheduled along the flight; "
+                         "give it without params or params_at (they are one condition's params)")  # fmt: skip
+    if schedule:
         params = pm.calibrated_schedule(dtype=dtype).smooth(tables)
     elif params is None:
         h, v = params_at if params_at is not None else (altitude, airspeed)
