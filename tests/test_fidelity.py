@@ -108,6 +108,28 @@ def test_scaled_alpha_asks_for_the_same_lift_change():
     assert ex.scaled_alpha(s, 0.045) == pytest.approx(0.1 + 0.015 * q_ratio, rel=1e-6)
 
 
+def test_away_from_the_paper_the_altitude_loop_asks_for_the_same_lift_per_metre():
+    """``scaled_gains`` multiplies the altitude loop's two gains and nothing else; a setup at 9 km,
+    150 m/s flies the shipped gains with those two times the dynamic pressures' ratio, with the
+    densities of the rigid body's atmosphere (Stevens & Lewis's formula, computed here); at the
+    paper's condition the shipped gains as they are."""
+    from jaxflight.autopilot import GAIN_NAMES, default_gains
+
+    g = default_gains()
+    s = ex.scaled_gains(g, 2.5)
+    for name in GAIN_NAMES:
+        want = 2.5 * float(getattr(g, name)) if name in ("k_h", "k_h_i") else float(getattr(g, name))
+        assert float(getattr(s, name)) == pytest.approx(want, rel=1e-15), name
+    rho = lambda h: 2.377e-3 * (1.0 - 0.703e-5 * h / 0.3048) ** 4.14 * 515.3788  # noqa: E731  kg/m^3
+    q_ratio = (rho(3000.0) * 200.0**2) / (rho(9000.0) * 150.0**2)
+    away = ex.setup(altitude=9000.0, airspeed=150.0)
+    for name in GAIN_NAMES:
+        want = q_ratio * float(getattr(g, name)) if name in ("k_h", "k_h_i") else float(getattr(g, name))
+        assert float(getattr(away.gains, name)) == pytest.approx(want, rel=1e-6), name
+    paper = ex.setup()
+    assert all(float(getattr(paper.gains, n)) == float(getattr(g, n)) for n in GAIN_NAMES)
+
+
 def test_a_folder_of_another_map_refused(tmp_path):
     folder = tmp_path / "conditions"
     folder.mkdir()
@@ -175,3 +197,20 @@ def test_map_resumes_after_sigkill_and_matches_the_study(tmp_path):
         assert got["beyond_grid_altitude_m"] == pytest.approx(max(0.0, 3000.0 - float(np.min(b.h))), abs=1e-6)
     assert next(r for r in doc["records"] if r["maneuver"] == "maneuver_2" and r["altitude_m"] == 3000.0
                 and r["airspeed_m_s"] == 200.0)["time_outside_grid_s"] > 10.0  # fmt: skip
+
+
+@pytest.mark.slow
+def test_maneuver_3_at_low_dynamic_pressure_is_the_papers_maneuver():
+    """Maneuver 3 (altitude hold from alpha = 0) at 9 km, 150 m/s, where the dynamic pressure is
+    3.5 times lower than the paper's: with the altitude loop scaled, the rigid body's dip and
+    overshoot are within a factor of 2 of its own at the paper's condition (flown here too).
+    Unscaled, the loop tuned at 3 km, 200 m/s swings it about 190 m down and 130 m up."""
+
+    def excursion(s):
+        path = ex.run_maneuvers(s, ("maneuver_3",))["maneuver_3"]["rigid_body"].path
+        return s.altitude - float(np.min(path.h)), float(np.max(path.h)) - s.altitude
+
+    dip0, rise0 = excursion(ex.setup())
+    dip, rise = excursion(ex.setup(altitude=9000.0, airspeed=150.0))
+    assert 10.0 < dip0 and 0.0 < rise0
+    assert dip0 / 2 < dip < 2 * dip0 and rise < 2 * rise0, (dip0, rise0, dip, rise)

@@ -89,11 +89,9 @@ class Setup:
 
     def dynamic_pressure(self, altitude: float | None = None, airspeed: float | None = None) -> float:
         """Pa, in the rigid body's atmosphere, at ``altitude`` (m) and ``airspeed`` (m/s), by default the condition's."""
-        from jaxflight import atmosphere
-
         h = self.altitude if altitude is None else altitude
         v = self.airspeed if airspeed is None else airspeed
-        return 0.5 * float(atmosphere.evaluate(self.rb_params.atmosphere, jnp.asarray(h, jnp.float64)).density) * v**2
+        return _dynamic_pressure(self.rb_params, h, v)
 
     @functools.cached_property
     def rb_thrust(self) -> float:
@@ -177,7 +175,8 @@ def setup(dt: float = 0.01, float32: bool = False, gains: Gains | None = None, t
     3000 m, 200 m/s (trims in float64, then cast). ``tables="calibrated"`` away from the paper's
     condition: the shipped calibration read at the condition (:func:`jaxflight.point_mass.calibrated_params`),
     fixed for the flight. ``params``: point-mass params of one's own instead of ``tables`` (its
-    name is then only a label)."""
+    name is then only a label). ``gains`` (default the shipped ones) are those of the paper's
+    condition; away from it the altitude loop's are :func:`scaled_gains` by the dynamic pressures."""
     from jaxflight.autopilot import default_gains
 
     dt = check_dt(dt)
@@ -203,11 +202,34 @@ def setup(dt: float = 0.01, float32: bool = False, gains: Gains | None = None, t
     dtype = jnp.float32 if float32 else jnp.float64
     cast = lambda tree: _cast(tree, dtype)  # noqa: E731
     gains = default_gains() if gains is None else gains
+    if paper_alpha is not None:
+        q_ratio = _dynamic_pressure(rb_params64, ALTITUDE, AIRSPEED) / _dynamic_pressure(rb_params64, altitude, airspeed)
+        gains = scaled_gains(gains, q_ratio)
     return Setup(
         rb_params=f16.default_params(dtype), pm_params=same_program(pick(dtype)), gains=gains.astype(dtype),
         rb_trim=cast(rb_trim), pm_trim=cast(pm_trim), dtype=dtype, dt=dt, tables=tables,
         altitude=altitude, airspeed=airspeed, paper_alpha=paper_alpha,
     )  # fmt: skip
+
+
+def _dynamic_pressure(rb_params: f16.F16Params, altitude: float, airspeed: float) -> float:
+    """Pa, in the rigid body's atmosphere, at ``altitude`` (m) and ``airspeed`` (m/s)."""
+    from jaxflight import atmosphere
+
+    density = atmosphere.evaluate(rb_params.atmosphere, jnp.asarray(altitude, jnp.float64)).density
+    return 0.5 * float(density) * float(airspeed) ** 2
+
+
+def scaled_gains(gains: Gains, q_ratio: float) -> Gains:
+    """``gains`` with the altitude loop's ``k_h`` and ``k_h_i`` (rad of alpha command per m, per
+    m s of altitude error) times ``q_ratio``, the paper's dynamic pressure over the condition's, so
+    that a metre of altitude error asks for the same lift change, and so the same load factor
+    change, where the lift curve is straight (the rule of :func:`scaled_alpha`). Unscaled, the
+    loop tuned at 3,000 m, 200 m/s is a different maneuver where the dynamic pressure is low: at
+    9,000 m, 150 m/s (q_ratio 3.5) maneuver 3's altitude hold swings the rigid body 190 m down and
+    130 m up at up to 18.5 deg of alpha, where at the paper's condition it dips 32 m."""
+    q = jnp.asarray(q_ratio, jnp.result_type(gains.k_h))
+    return gains.replace(k_h=gains.k_h * q, k_h_i=gains.k_h_i * q)
 
 
 def _cast(tree, dtype):

@@ -15,7 +15,10 @@ How each maneuver is flown away from the paper's condition
   its own trim alpha scaled by the dynamic pressures, so that it asks for the
   same load-factor change (the paper's alpha at the paper's condition);
 - maneuver 3: as in the paper (heading 0, 30, 0 deg; altitude hold from
-  alpha = 0), at the condition's altitude and airspeed;
+  alpha = 0), at the condition's altitude and airspeed, the altitude loop's
+  gains scaled by the dynamic pressures (:func:`~jaxflight.study._experiments.scaled_gains`:
+  a metre of altitude error asks for the same load-factor change as at the
+  paper's condition; so do the approaches' altitude loops);
 - the approaches (10 m/s crosswind, 3 deg glide slope): they start high enough
   to end :data:`APPROACH_CLEARANCE_M` above the grid's lowest altitude (the
   schedule has no nodes below it), at each airspeed of the grid and between.
@@ -43,7 +46,7 @@ import numpy as np
 
 from jaxflight.study._catalogue import APPROACH_START, CROSSWIND, GLIDE_SLOPE_DEG, PAPER_MAX_HORIZONTAL_M
 
-MAP_VERSION = 1
+MAP_VERSION = 2
 """Bumped when what a condition's flights are changes: a map folder of another version is not resumed."""
 MANEUVERS = ("maneuver_1", "maneuver_2", "maneuver_3")
 APPROACHES = ("crab", "wing_low")
