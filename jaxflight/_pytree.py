@@ -63,3 +63,9 @@ def pytree_dataclass(cls: type[T]) -> type[T]:
 def field_names(obj: Any) -> tuple[str, ...]:
     """Names of the PyTree-leaf (non-static) fields of a pytree dataclass."""
     return tuple(f.name for f in dataclasses.fields(obj) if not f.metadata.get("static", False))
+
+
+def stack(items) -> Any:
+    """The PyTrees ``items`` (all of one structure) stacked on a new leading axis, in NumPy: on the
+    host, so that no program is compiled per shape (a batch to ``vmap`` over)."""
+    return jax.tree.map(lambda *a: np.stack(a), *items)

@@ -644,11 +644,16 @@ def test_the_shipped_schedule_as_a_file_flies_as_the_scheduled_tables(tmp_path):
         ("cal.txt", "", ["s.toml:18: [maneuver] tables", "calibration file's path (.json"]),
         ("bad.json", "", ["s.toml:18: [maneuver] tables", "not valid JSON"]),
         ("grid.json", 'tau_phi = { distribution = "uniform", low = 0.3, high = 0.5 }', ["[params] tau_phi", "cannot be dispersed"]),
+        ("row.json", "", ["s.toml:18: [maneuver] tables", "1 altitude(s) x 2 airspeed(s)", "at least 2 of each"]),
     ],
 )
 def test_bad_calibration_files_name_the_line_and_field(tmp_path, tables, extra, words):
+    from jaxflight import point_mass as pm
+
     (tmp_path / "bad.json").write_text('{"format": ')
     _shipped_grid(tmp_path)
+    row = [pm.condition_record(pm.calibrated_params(3000.0, v), 3000.0, v, {"test": "no grid"}) for v in (200.0, 250.0)]
+    pm.save_calibration(tmp_path / "row.json", row)
     (tmp_path / "s.toml").write_text(_FILE_SWEEP.format(tables=tables, extra=extra))
     with pytest.raises(sw.SweepConfigError) as err:
         sw.load_sweep(tmp_path / "s.toml")

@@ -31,6 +31,7 @@ import numpy as np
 
 from jaxflight import f16
 from jaxflight import point_mass as pm
+from jaxflight._pytree import stack
 from jaxflight._tables import Axis, Table2D
 from jaxflight.autopilot import Gains, default_gains, fly_rigid_body, schedule
 
@@ -139,10 +140,6 @@ class TrainingData:
     status: np.ndarray
 
 
-def _stack(items):
-    return jax.tree.map(lambda *a: jnp.stack(a), *items)
-
-
 def rigid_body_trim(altitude: float, airspeed: float, rb_params=None) -> f16.TrimResult:
     """The rigid body trimmed level at ``altitude`` (m), ``airspeed`` (m/s); ``ValueError`` if it does not trim."""
     from jaxflight.status import Status, describe
@@ -169,7 +166,7 @@ def training_data(altitude: float, airspeed: float, *, gains: Gains | None = Non
     alpha0 = float(f16.air_data(rb_params, trim.state).alpha)
     members = design(alpha0) if members is None else members
     gains = (default_gains() if gains is None else gains).astype(jnp.float64)
-    scheds = _stack([schedule(duration, DT, speed=airspeed, **m.channels) for m in members])
+    scheds = stack([schedule(duration, DT, speed=airspeed, **m.channels) for m in members])
     run = jax.jit(jax.vmap(lambda s: fly_rigid_body(rb_params, gains, trim.state, s, dt=DT)))
     result = jax.tree.map(np.asarray, run(scheds))
     p, c = result.path, result.commands

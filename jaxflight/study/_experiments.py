@@ -30,6 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxflight import autopilot, f16, integrate
+from jaxflight._pytree import stack
 from jaxflight import point_mass as pm
 from jaxflight.study._catalogue import APPROACH_START, CROSSWIND, EXPERIMENTS, GLIDE_SLOPE_DEG, MANEUVERS, STEPS
 from jaxflight.wind import Wind
@@ -237,11 +238,6 @@ def _cast(tree, dtype):
     return jax.tree.map(lambda a: jnp.asarray(a, dtype) if jnp.issubdtype(jnp.result_type(a), jnp.floating) else a, tree)
 
 
-def _stack(items):
-    """The PyTrees ``items`` stacked on a new leading axis, in NumPy (on the host: no program compiled per shape)."""
-    return jax.tree.map(lambda *a: np.stack(a), *items)
-
-
 def _float64(tree):
     """``tree`` with its floating-point arrays in float64 (trims and linearisations run in float64)."""
     return _cast(tree, jnp.float64)
@@ -332,8 +328,8 @@ def run_steps(s: Setup, names: tuple[str, ...]) -> dict:
     start = {"rigid_body": (s.rb_trim.state, rigid_body_autopilot_state(s.gains, s.rb_trim.controls)),
              "point_mass": (s.pm_trim.state, zero_autopilot_state(s.dtype))}  # fmt: skip
     for model in ("rigid_body", "point_mass"):
-        scheds = _stack([schedule(MANEUVER_DURATION, s.dt, **_step_channels(s, n, model)) for n in names])
-        x, ap = (_stack([tree] * len(names)) for tree in start[model])
+        scheds = stack([schedule(MANEUVER_DURATION, s.dt, **_step_channels(s, n, model)) for n in names])
+        x, ap = (stack([tree] * len(names)) for tree in start[model])
         result = _numpy(_fly(s, model, scheds, x, ap, calm))
         for i, n in enumerate(names):
             out[n][model] = _until(jax.tree.map(lambda a: a[i], result), round(STEP_DURATION / s.dt))
@@ -432,9 +428,9 @@ def run_maneuvers(s: Setup, names: tuple[str, ...], commands: dict | None = None
         raise KeyError(f"unknown maneuver(s) {unknown}: choose from {list(MANEUVERS)} or give their commands")
     inputs = [_maneuver_inputs(s, n, commands) for n in names]
     n_steps = round(MANEUVER_DURATION / s.dt)
-    pm_scheds = _stack([schedule(MANEUVER_DURATION, s.dt, **i[0]) for i in inputs])
+    pm_scheds = stack([schedule(MANEUVER_DURATION, s.dt, **i[0]) for i in inputs])
     winds = Wind.constant(*(jnp.asarray([i[5][k] for i in inputs], s.dtype) for k in range(3)))
-    pm_res = _fly(s, "point_mass", pm_scheds, _stack([i[1] for i in inputs]), _stack([i[2] for i in inputs]), winds)
+    pm_res = _fly(s, "point_mass", pm_scheds, stack([i[1] for i in inputs]), stack([i[2] for i in inputs]), winds)
     # the rigid body: the point-mass model's bank command, its track as y_c;
     # its own altitude loop and speed law
     track_hold = jnp.asarray([i[6] for i in inputs], s.dtype)[:, None] * jnp.ones((1, n_steps), s.dtype)
@@ -442,7 +438,7 @@ def run_maneuvers(s: Setup, names: tuple[str, ...], commands: dict | None = None
         phi=pm_res.commands.phi[:, :n_steps], heading_hold=jnp.zeros_like(pm_scheds.heading_hold),
         track=pm_res.path.y[:, :n_steps], track_hold=track_hold, track_steer=jnp.zeros_like(track_hold),
     )  # fmt: skip
-    rb_res = _fly(s, "rigid_body", rb_scheds, _stack([i[3] for i in inputs]), _stack([i[4] for i in inputs]), winds)
+    rb_res = _fly(s, "rigid_body", rb_scheds, stack([i[3] for i in inputs]), stack([i[4] for i in inputs]), winds)
     pm_np, rb_np = _numpy(pm_res), _numpy(rb_res)
     out = {}
     for k, n in enumerate(names):

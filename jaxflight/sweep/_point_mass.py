@@ -129,11 +129,11 @@ def tables_setting(document: dict, loc: Locator) -> tuple:
         source = Path(loc.source)
         try:
             setting = _calibration_file(value, source.parent if source.is_file() else None)
+            if setting[3] == 1:
+                return setting[:3]
+            grid = _file_grid(setting[1], setting[2])  # refuses a file whose conditions are no grid
         except ValueError as exc:
             raise loc.error(("maneuver", "tables"), str(exc)) from None
-        if setting[3] == 1:
-            return setting[:3]
-        grid = _file_grid(setting[1], setting[2])
     else:
         grid = _schedule_grid()
     taus = [k for k in document.get("params", {}) if k.startswith("tau_")]
