@@ -8,6 +8,9 @@ What is measured (one process, float64, BFGS Hessians as the command uses):
 * the rigid body flying each optimum (optimize.fly_rigid_body), with the outer loop that follows
   the optimal path and on the commands alone: largest horizontal and vertical distance from the
   optimal path, the lag behind it, terminal residuals of both, peak load factor and deflections;
+* with ``--correct-drag ROUNDS``: the problem's drag table corrected to the rigid body's drag along
+  its guided flight (``optimize.fit_drag``), solved again from the built-in guess and flown, ROUNDS
+  times (the offsets and every round's figures in the JSON);
 * the cost of derivatives of the reversal's segments: one forward evaluation, the forward-mode
   Jacobians (what a BFGS iteration needs) and the Jacobians with exact Hessians.
 
@@ -18,6 +21,7 @@ Run:
     python benchmarks/optimize_f16.py --climb 200x10 --tables smooth --json benchmarks/results/optimize_f16_smooth_tables.json    # the rounded-kink tables
     python benchmarks/optimize_f16.py --only reversal --reversal 500x20    # 10,000 RK4 steps, cold
     python benchmarks/optimize_f16.py --only climb --climb 200x10 --schedule    # the calibration along the climb
+    python benchmarks/optimize_f16.py --only climb --climb 200x10 --correct-drag 2 --json benchmarks/results/optimize_f16_drag.json
 """
 
 from __future__ import annotations
@@ -43,11 +47,16 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def run(name: str, intervals: int, substeps: int, segments: int | None = None, warm=None, tables: str = "cubic",
-        schedule: bool = False) -> dict:  # fmt: skip
+        schedule: bool = False, params=None) -> tuple:  # fmt: skip
     """Solve (from the built-in guess, or from the solution ``warm`` of a coarser transcription,
-    with mu_init 1e-3 as ``jaxflight optimize --warm-from`` does) and fly the optimum."""
+    with mu_init 1e-3 as ``jaxflight optimize --warm-from`` does) and fly the optimum; ``params``:
+    point-mass params in place of the problem's (a drag-corrected set, :func:`optimize.fit_drag`).
+    Returns (record, (problem, data, guess), solution, guided flight)."""
     segments = segments or intervals // 5
     problem, data, guess = problems.f16_problem(name, intervals, segments, substeps, tables=tables, schedule=schedule)
+    if params is not None:
+        data = problems.f16_data(params=params)
+        guess = (problems.f16_climb_guess if name == "climb" else problems.f16_reversal_guess)(problem, data)
     options = optimize.Options(hessian="bfgs", max_iter=1500)
     if warm is not None:
         guess, options = optimize.guess_from(problem, warm), options._replace(mu_init=1e-3)
@@ -80,7 +89,23 @@ def run(name: str, intervals: int, substeps: int, segments: int | None = None, w
           f"violation {sol.max_violation:.1e}, {wall:.1f} s with compilation")  # fmt: skip
     for label, (flight, _) in flights.items():
         print(f"  {label}: " + flight.summary().replace("\n", "\n  "))
-    return record, (problem, data, guess), sol
+    return record, (problem, data, guess), sol, flights["guided"][0]
+
+
+def correct_drag(name: str, intervals: int, substeps: int, rounds: int, data, flight, tables: str) -> list:
+    """``rounds`` times: the problem's drag table corrected to the rigid body's drag along the last
+    guided flight (:func:`optimize.fit_drag`), the problem solved again from its built-in guess on
+    the corrected params, and flown. Returns each round's record with the offsets (per alpha row)."""
+    records = []
+    base = np.asarray(data["params"].cd.values[:, 0])
+    for k in range(1, rounds + 1):
+        params = optimize.fit_drag(data, flight)
+        print(f"drag correction {k}: C_D offsets per alpha row " + ", ".join(f"{v:+.4f}" for v in np.asarray(params.cd.values[:, 0]) - base))
+        record, (_, data, _), _, flight = run(name, intervals, substeps, tables=tables, params=params)
+        record["drag_offsets_per_alpha_row"] = (np.asarray(params.cd.values[:, 0]) - base).tolist()
+        record["alpha_rows_deg"] = np.degrees(params.cd.row_axis.breakpoints).tolist()
+        records.append(record)
+    return records
 
 
 def main(argv=None) -> dict:
@@ -94,20 +119,27 @@ def main(argv=None) -> dict:
                     help="how the calibrated tables are made smooth (Params.smooth; default cubic, the problems')")  # fmt: skip
     ap.add_argument("--schedule", action="store_true",
                     help="fly the calibration scheduled by altitude and airspeed along the flight (f16_data(schedule=True))")  # fmt: skip
+    ap.add_argument("--correct-drag", type=int, metavar="ROUNDS", default=0,
+                    help="then ROUNDS times: correct the drag table to the rigid body's along its guided flight "
+                         "(optimize.fit_drag), solve again and fly (one condition's params only)")  # fmt: skip
     ap.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
+    if args.correct_drag and args.schedule:
+        ap.error("--correct-drag corrects one condition's params; leave out --schedule")
     result = {"benchmark": "optimize_f16", "date": time.strftime("%Y-%m-%d"), "machine": _machine(),
               "cpu_count": jax.device_count(), "jax": jax.__version__, "hessian": "bfgs", "tables": args.tables,
               "schedule": args.schedule}  # fmt: skip
     for name, (intervals, substeps) in (("reversal", args.reversal), ("climb", args.climb)):
         if args.only not in (None, name):
             continue
-        result[name], setup, coarse = run(name, intervals, substeps, tables=args.tables, schedule=args.schedule)
+        result[name], setup, coarse, guided = run(name, intervals, substeps, tables=args.tables, schedule=args.schedule)
         if name == "reversal":
             reversal = setup
         if args.refine:
             fine = -(-args.refine // intervals)
-            result[f"{name}_refined"], _, _ = run(name, intervals, fine, warm=coarse, tables=args.tables, schedule=args.schedule)
+            result[f"{name}_refined"], _, _, _ = run(name, intervals, fine, warm=coarse, tables=args.tables, schedule=args.schedule)
+        if args.correct_drag:
+            result[f"{name}_drag_corrected"] = correct_drag(name, intervals, substeps, args.correct_drag, setup[1], guided, args.tables)
     if args.only is None:
         result["reversal_derivatives"] = derivative_cost(*reversal)
         print_derivatives(result["reversal_derivatives"], "the reversal's segments")

@@ -243,6 +243,101 @@ def test_the_flight_records_both_models_drag_where_the_rigid_body_flew():
     assert "point-mass drag where the rigid body flew" in flight.summary()
 
 
+def _synthetic_flight(params, true_params, n=120, seed=3, alpha_deg=(-10.0, 20.0)):
+    """A RigidBodyFlight whose 'rigid body' drags as the point mass with ``true_params`` (pm.loads,
+    computed here) over alpha -10 to 20 deg, every other field a placeholder."""
+    import dataclasses
+
+    import jax
+    import jax.numpy as jnp
+
+    from jaxflight import FlightPath
+    from jaxflight import point_mass as pm
+    from jaxflight.optimize import RigidBodyFlight
+
+    rng = np.random.default_rng(seed)
+    f = lambda lo, hi: jnp.asarray(rng.uniform(lo, hi, n))  # noqa: E731
+    alpha = jnp.radians(jnp.linspace(*alpha_deg, n))
+    path = FlightPath(V=f(150.0, 300.0), gamma=f(-0.3, 0.5), psi=f(-1.0, 1.0), x=f(0.0, 1e4), y=f(0.0, 1e3), h=f(2000.0, 9000.0),
+                      alpha=alpha, beta=f(-0.01, 0.01), phi=f(-0.5, 0.5), airspeed=jnp.zeros(n), alpha_eff=alpha,
+                      beta_eff=jnp.zeros(n), thrust=jnp.zeros(n))  # fmt: skip
+    path = path.replace(airspeed=path.V)
+    power, time = f(20.0, 100.0), jnp.linspace(0.0, 40.0, n)
+
+    def drag(p):
+        def one(q, w, t):
+            state = pm.State(V=q.V, gamma=q.gamma, psi=q.psi, x=q.x, y=q.y, h=q.h, alpha=q.alpha, beta=q.beta, phi=q.phi,
+                             power=w, phi_rate=None if p.tau_phi_rate is None else jnp.zeros_like(q.V))  # fmt: skip
+            return pm.loads(p, state, q.alpha, None, t).drag
+
+        return np.asarray(jax.vmap(one)(path, power, time))
+
+    fields = {fl.name: np.zeros(1) for fl in dataclasses.fields(RigidBodyFlight)}
+    fields.update(lag=0.0, guided=True, terminal_names=(), peak_load_factor=0.0, status="ok", leg_end_names=(), time=np.asarray(time),
+                  drag=drag(true_params), point_mass_drag=drag(params), flight_path=jax.tree.map(np.asarray, path),
+                  power=np.asarray(power))  # fmt: skip
+    return RigidBodyFlight(**fields)
+
+
+@pytest.mark.parametrize("tables, offsets, smoothness", [
+    ("cubic", [0.002 + 0.001 * j for j in range(7)], 1e-2),  # a straight line: no second differences to resist
+    ("cubic", [0.004, -0.002, 0.003, 0.0, 0.005, -0.001, 0.002], 0.0),
+    ("bilinear", [0.004, -0.002, 0.003, 0.0, 0.005, -0.001, 0.002], 0.0),
+])  # fmt: skip
+def test_fit_drag_recovers_a_known_drag_table_offset(tables, offsets, smoothness):
+    """The 'rigid body' drags as the point mass with each alpha row of C_D offset by a known
+    amount; fit_drag (without the ridge) finds those offsets from the two drags along the flight."""
+    import jax.numpy as jnp
+
+    from jaxflight import point_mass as pm
+    from jaxflight.optimize import fit_drag
+
+    base = pm.calibrated_params(6000.0, 225.0)
+    params = base if tables == "bilinear" else base.smooth(tables)
+    true = params.replace(cd=params.cd.replace(values=params.cd.values + jnp.asarray(offsets)[:, None]))
+    flight = _synthetic_flight(params, true)
+    fitted = fit_drag({"params": params}, flight, smoothness=smoothness, ridge=0.0)
+    np.testing.assert_allclose(np.asarray(fitted.cd.values - params.cd.values), np.tile(np.asarray(offsets)[:, None], (1, 7)), atol=1e-7)
+    assert fitted.cd.interpolation == params.cd.interpolation
+    np.testing.assert_array_equal(np.asarray(fitted.cl.values), np.asarray(params.cl.values))
+
+
+def test_fit_drag_leaves_the_rows_a_flight_does_not_reach_near_their_values():
+    """A flight at alpha -10 to 2.5 deg only, the 'rigid body' 0.01 above the point mass there:
+    with the default ridge the rows it reaches take about that offset, and the rows at 15 and 20
+    deg, 12.5 deg and more beyond it, stay within a fifth of it (the spline between carries the
+    offset down smoothly)."""
+    from jaxflight import point_mass as pm
+    from jaxflight.optimize import fit_drag
+
+    params = pm.calibrated_params(6000.0, 225.0).smooth("cubic")
+    true = params.replace(cd=params.cd.replace(values=params.cd.values + 0.01))
+    flight = _synthetic_flight(params, true, alpha_deg=(-10.0, 2.5))
+    offsets = np.asarray(fit_drag({"params": params}, flight).cd.values - params.cd.values)[:, 0]
+    assert np.all(np.abs(offsets[:3] - 0.01) < 0.001), offsets
+    assert np.all(np.abs(offsets[5:]) < 0.002), offsets
+
+
+def test_fit_drag_refuses_what_it_cannot_correct():
+    import dataclasses
+
+    from jaxflight import point_mass as pm
+    from jaxflight.optimize import fit_drag
+
+    params = pm.calibrated_params(6000.0, 225.0)
+    flight = _synthetic_flight(params, params, n=20)
+    with pytest.raises(ValueError, match="schedule"):
+        fit_drag({"params": pm.calibrated_schedule()}, flight)
+    with pytest.raises(ValueError, match="body-axis"):
+        fit_drag({"params": pm.default_params()}, flight)
+    with pytest.raises(ValueError, match="smoothness"):
+        fit_drag({"params": params}, flight, smoothness=-1.0)
+    with pytest.raises(ValueError, match="ridge"):
+        fit_drag({"params": params}, flight, ridge=float("nan"))
+    with pytest.raises(ValueError, match="no air data"):
+        fit_drag({"params": params}, dataclasses.replace(flight, flight_path=None))
+
+
 @pytest.mark.slow
 def test_a_problem_file_solves_from_the_command_line(tmp_path):
     """End to end on a few iterations: the solve starts where the file says, stops at the iteration

@@ -16,6 +16,8 @@ pure-JAX interior-point method.
     fly_rigid_body / RigidBodyFlight / PathGuidance / MAX_FLIGHT_DT: an F-16 problem's optimal
         schedule flown by the rigid-body F-16 under the autopilots, with an outer loop that
         follows the optimal path, against that path; the flight's longest RK4 step (s).
+    fit_drag: the problem's drag table corrected to the rigid body's drag where it flew an optimum
+        (solve, fly, correct, solve again).
     robust_schedule / judge_schedule / RobustSchedule / Threshold / threshold_miss / threshold_of /
         miss_statistics / flight_distances / RIGID_BODY_DT / SCHEDULE_BOUNDS / DEFAULT_CHANNELS: one
         open-loop command schedule optimised over a batch of a sweep's winds (the robust approach),
@@ -29,7 +31,7 @@ from jaxflight import _lazy
 
 __all__ = [
     "DEFAULT_CHANNELS", "MAX_FLIGHT_DT", "RIGID_BODY_DT", "Options", "PathGuidance", "Problem", "ProblemFile", "ProblemFileError", "RigidBodyFlight", "RobustSchedule", "SCHEDULE_BOUNDS", "Solution", "SolveStatus",
-    "Threshold", "Transcription", "build_problem", "flight_distances", "fly_rigid_body", "guess_from", "guess_linear", "judge_schedule", "load_problem",
+    "Threshold", "Transcription", "build_problem", "fit_drag", "flight_distances", "fly_rigid_body", "guess_from", "guess_linear", "judge_schedule", "load_problem",
     "miss_statistics", "node_times", "parse_problem", "problem_examples", "problems", "robust_schedule", "segment_rollout", "solve",
     "solve_batch", "threshold_miss", "threshold_of", "transcribe",
 ]  # fmt: skip
@@ -43,7 +45,7 @@ __getattr__, __dir__ = _lazy.attach(
         "jaxflight.optimize._file": ("ProblemFile", "ProblemFileError", "build_problem", "load_problem", "parse_problem",
                                       "problem_examples"),
         "jaxflight.optimize._problem": ("Problem", "Transcription", "node_times", "segment_rollout", "transcribe"),
-        "jaxflight.optimize._rigid_body": ("MAX_FLIGHT_DT", "PathGuidance", "RigidBodyFlight", "fly_rigid_body"),
+        "jaxflight.optimize._rigid_body": ("MAX_FLIGHT_DT", "PathGuidance", "RigidBodyFlight", "fit_drag", "fly_rigid_body"),
         "jaxflight.optimize._robust": ("DEFAULT_CHANNELS", "RIGID_BODY_DT", "RobustSchedule", "SCHEDULE_BOUNDS", "Threshold", "flight_distances", "judge_schedule",
                                        "miss_statistics", "robust_schedule", "threshold_miss", "threshold_of"),
         "jaxflight.optimize._solver": ("Options", "SolveStatus"),

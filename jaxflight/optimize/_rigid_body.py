@@ -190,6 +190,9 @@ class RigidBodyFlight:
             problem's params (``data["params"]``, a schedule read at each state) at the rigid
             body's air data, altitude and engine power at each time. Beside ``drag`` it says where
             the model the optimum trusted has too little or too much drag.
+        flight_path: the rigid body's :class:`~jaxflight.FlightPath` at ``time`` (NumPy; its air
+            data: airspeed, alpha, beta, ...), which :attr:`point_mass_drag` was computed at.
+        power: (n,) the rigid body's engine power state (percent) at ``time``.
     """
 
     time: np.ndarray
@@ -213,6 +216,8 @@ class RigidBodyFlight:
     leg_end_rigid_body: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))
     drag: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
     point_mass_drag: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    flight_path: object = None
+    power: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
     @property
     def drag_error(self) -> dict:
@@ -396,8 +401,64 @@ def fly_rigid_body(problem, solution, data: dict, *, f16_params=None, gains=None
         peak_load_factor=float(np.max(np.asarray(outputs.load_factor))), peak_surfaces=surfaces,
         status="behind_the_path" if code is None else Status(code).name.lower(), rigid_body_attitude=rb_attitude,
         point_mass_attitude=pm_attitude, leg_end_names=tuple(problem.leg_end_names), leg_end_point_mass=leg_pm,
-        leg_end_rigid_body=leg_rb, drag=np.asarray(outputs.drag), point_mass_drag=pm_drag,
+        leg_end_rigid_body=leg_rb, drag=np.asarray(outputs.drag), point_mass_drag=pm_drag, flight_path=path,
+        power=np.asarray(aircraft.power),
     )  # fmt: skip
+
+
+def fit_drag(data: dict, flight: RigidBodyFlight, *, smoothness: float = 1e-2, ridge: float = 1e-2):
+    """The problem's point-mass params (``data["params"]``) with their drag table corrected to
+    the rigid body's drag where it flew ``flight`` (:func:`fly_rigid_body` of a solution of the
+    problem with this ``data``).
+
+    Each alpha row of the C_D table gets one offset, the same at every beta (the flights of the
+    F-16 problems hold the sideslip near 0, which does not tell the beta columns apart). The
+    offsets minimise, over the flight's saved times, the squared difference between the rigid
+    body's drag (:attr:`RigidBodyFlight.drag`) and the corrected point mass's there (at the rigid
+    body's air data, altitude and engine power, as :attr:`RigidBodyFlight.point_mass_drag`), plus
+    ``smoothness`` times the squared second differences of the offsets and ``ridge`` times their
+    squares (both relative to the data's mean weight per row, so dimensionless). The ridge holds
+    the rows the flight did not reach near 0: a spline's rows all reach every sample a little,
+    and without it those rows would take large offsets to fit small residuals. The drag is
+    linear in the table's values, whatever the table's interpolation, so this is one linear
+    least-squares solve.
+
+    What it is for: an optimum on the point mass flies where the calibration's tables were never
+    fitted (the climb reaches Mach 0.97 and alpha -8.7 deg), and the optimiser exploits their
+    errors there. Solve, fly, correct, solve again with ``f16_data(params=fit_drag(data, flight))``:
+    benchmarks/README.md measures how the rigid body's terminal speed follows.
+
+    Returns ``point_mass.Params`` of one condition; ``ValueError`` for a schedule (a table per
+    node), body-axis tables (no C_D table), a negative ``smoothness`` or a flight without its
+    air data (one made before these fields).
+    """
+    from jaxflight import point_mass as pm
+
+    params = data["params"]
+    if isinstance(params, pm.ScheduledParams):
+        raise ValueError("fit_drag corrects one condition's params; the problem flies a schedule (a drag table per node): "
+                         "solve it on one condition's params (f16_data(params_at=...)) to correct them")  # fmt: skip
+    if params.cd is None:
+        raise ValueError("fit_drag corrects a C_D table, and these params hold body-axis C_X, C_Y, C_Z: give params.wind_tables()")
+    for name, value in (("smoothness", smoothness), ("ridge", ridge)):
+        if not (np.isfinite(value) and value >= 0.0):
+            raise ValueError(f"{name} must be finite and non-negative, got {value!r}")
+    if flight.flight_path is None or flight.drag.size == 0 or flight.power.size != flight.drag.size:
+        raise ValueError("the flight carries no air data and drag (fly it again with fly_rigid_body)")
+    wind = data.get("wind")
+    path = jax.tree.map(jnp.asarray, flight.flight_path)
+    power, time = jnp.asarray(flight.power), jnp.asarray(flight.time)
+    cd = params.cd
+    rows = cd.values.shape[0]
+    # the drag's response to a unit offset of each row: the columns of the least-squares matrix
+    basis = np.stack([np.asarray(_point_mass_drag(params.replace(cd=cd.replace(values=jnp.zeros_like(cd.values).at[j].set(1.0))),
+                                                  wind, path, power, time)) for j in range(rows)], axis=1)  # fmt: skip
+    residual = np.asarray(flight.drag) - np.asarray(flight.point_mass_drag)
+    second = np.diff(np.eye(rows), 2, axis=0)
+    weight = float(np.sum(basis**2)) / rows  # the data's weight per row
+    penalty = smoothness * second.T @ second + max(ridge, 1e-9) * np.eye(rows)
+    offsets = np.linalg.solve(basis.T @ basis + weight * penalty, basis.T @ residual)
+    return params.replace(cd=cd.replace(values=cd.values + jnp.asarray(offsets, cd.values.dtype)[:, None]))
 
 
 @jax.jit
