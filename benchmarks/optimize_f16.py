@@ -9,7 +9,7 @@ What is measured (one process, float64, BFGS Hessians as the command uses):
   the optimal path and on the commands alone: largest horizontal and vertical distance from the
   optimal path, the lag behind it, terminal residuals of both, peak load factor and deflections;
 * with ``--correct-drag ROUNDS``: the problem's drag table corrected to the rigid body's drag along
-  its guided flight (``optimize.fit_drag``), solved again from the built-in guess and flown, ROUNDS
+  its guided flight (``optimize.fit_drag``), solved again from the last optimum and flown, ROUNDS
   times (the offsets and every round's figures in the JSON);
 * the cost of derivatives of the reversal's segments: one forward evaluation, the forward-mode
   Jacobians (what a BFGS iteration needs) and the Jacobians with exact Hessians.
@@ -92,16 +92,18 @@ def run(name: str, intervals: int, substeps: int, segments: int | None = None, w
     return record, (problem, data, guess), sol, flights["guided"][0]
 
 
-def correct_drag(name: str, intervals: int, substeps: int, rounds: int, data, flight, tables: str) -> list:
+def correct_drag(name: str, intervals: int, substeps: int, rounds: int, data, flight, solution, tables: str) -> list:
     """``rounds`` times: the problem's drag table corrected to the rigid body's drag along the last
-    guided flight (:func:`optimize.fit_drag`), the problem solved again from its built-in guess on
-    the corrected params, and flown. Returns each round's record with the offsets (per alpha row)."""
+    guided flight (:func:`optimize.fit_drag`), the problem solved again on the corrected params
+    from the last optimum (as ``--warm-from`` does: mu_init 1e-3; from the built-in guess, the
+    first round did not converge in 1,500 iterations), and flown. Returns each round's record
+    with the offsets (per alpha row)."""
     records = []
     base = np.asarray(data["params"].cd.values[:, 0])
     for k in range(1, rounds + 1):
         params = optimize.fit_drag(data, flight)
         print(f"drag correction {k}: C_D offsets per alpha row " + ", ".join(f"{v:+.4f}" for v in np.asarray(params.cd.values[:, 0]) - base))
-        record, (_, data, _), _, flight = run(name, intervals, substeps, tables=tables, params=params)
+        record, (_, data, _), solution, flight = run(name, intervals, substeps, tables=tables, params=params, warm=solution)
         record["drag_offsets_per_alpha_row"] = (np.asarray(params.cd.values[:, 0]) - base).tolist()
         record["alpha_rows_deg"] = np.degrees(params.cd.row_axis.breakpoints).tolist()
         records.append(record)
@@ -139,7 +141,8 @@ def main(argv=None) -> dict:
             fine = -(-args.refine // intervals)
             result[f"{name}_refined"], _, _, _ = run(name, intervals, fine, warm=coarse, tables=args.tables, schedule=args.schedule)
         if args.correct_drag:
-            result[f"{name}_drag_corrected"] = correct_drag(name, intervals, substeps, args.correct_drag, setup[1], guided, args.tables)
+            result[f"{name}_drag_corrected"] = correct_drag(name, intervals, substeps, args.correct_drag, setup[1], guided, coarse,
+                                                             args.tables)  # fmt: skip
     if args.only is None:
         result["reversal_derivatives"] = derivative_cost(*reversal)
         print_derivatives(result["reversal_derivatives"], "the reversal's segments")
