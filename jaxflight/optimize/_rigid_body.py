@@ -424,8 +424,8 @@ def fit_drag(data: dict, flight: RigidBodyFlight, *, smoothness: float = 1e-2, r
     least-squares solve.
 
     What it is for: an optimum on the point mass flies where the calibration's tables were never
-    fitted (the climb reaches Mach 0.97 and alpha -8.7 deg), and the optimiser exploits their
-    errors there. Solve, fly, correct, solve again with ``f16_data(params=fit_drag(data, flight))``:
+    fitted (the climb dives past the calibration grid's airspeeds and pushes over to negative
+    alpha), and the optimiser exploits their errors there. Solve, fly, correct, solve again with ``f16_data(params=fit_drag(data, flight))``:
     benchmarks/README.md measures how the rigid body's terminal speed follows.
 
     Returns ``point_mass.Params`` of one condition; ``ValueError`` for a schedule (a table per
