@@ -226,9 +226,9 @@ def scaled_gains(gains: Gains, q_ratio: float) -> Gains:
     m s of altitude error) times ``q_ratio``, the paper's dynamic pressure over the condition's, so
     that a metre of altitude error asks for the same lift change, and so the same load factor
     change, where the lift curve is straight (the rule of :func:`scaled_alpha`). Unscaled, the
-    loop tuned at 3,000 m, 200 m/s is a different maneuver where the dynamic pressure is low: at
-    9,000 m, 150 m/s (q_ratio 3.5) maneuver 3's altitude hold swings the rigid body 190 m down and
-    130 m up at up to 18.5 deg of alpha, where at the paper's condition it dips 32 m."""
+    loop tuned at the paper's condition is a different maneuver where the dynamic pressure is low
+    (an oscillation of hundreds of metres at the grid's slow, high corner; the figures are in
+    benchmarks/README.md, "The fidelity map with the altitude loop scaled")."""
     q = jnp.asarray(q_ratio, jnp.result_type(gains.k_h))
     return gains.replace(k_h=gains.k_h * q, k_h_i=gains.k_h_i * q)
 
